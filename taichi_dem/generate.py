@@ -1,0 +1,239 @@
+"""Particle sets from scene groups: pours, resting layers, explicit lists and CSV files.
+
+Everything here is host-side numpy; the result is a :class:`ParticleArrays` in SI units.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import Distribution, ParticleGroup, SceneConfig, SceneError
+
+
+@dataclass
+class ParticleArrays:
+    """Initial particle data (float64 numpy arrays, SI units)."""
+
+    x: np.ndarray  # m
+    y: np.ndarray  # m
+    vx: np.ndarray  # m/s
+    vy: np.ndarray  # m/s
+    omega: np.ndarray  # rad/s
+    radius: np.ndarray  # m
+    material: np.ndarray  # int32 index into the scene's material list
+    charge_to_mass: np.ndarray  # C/kg
+    group: np.ndarray  # int32 index of the scene group each particle came from
+
+    @property
+    def n(self) -> int:
+        return int(self.x.shape[0])
+
+
+def _draw(d: Distribution, n: int, rng: np.random.Generator) -> np.ndarray:
+    if d.distribution == "normal":
+        vals = rng.normal(d.mean, d.std, n)
+    else:
+        vals = rng.lognormal(math.log(d.median), d.sigma, n)
+    lo = -np.inf if d.min is None else d.min
+    hi = np.inf if d.max is None else d.max
+    return np.clip(vals, lo, hi)
+
+
+def _radii(g: ParticleGroup, path: str, rng: np.random.Generator) -> np.ndarray:
+    assert g.count is not None
+    if g.radius_distribution is not None:
+        r = _draw(g.radius_distribution, g.count, rng)
+        if np.any(r <= 0):
+            raise SceneError(f"{path}.radius_distribution", "draws radii <= 0; set min > 0")
+        return r
+    assert g.radii is not None
+    fr = np.asarray(g.fractions or [1.0 / len(g.radii)] * len(g.radii), dtype=float)
+    counts = np.floor(fr * g.count).astype(int)
+    # largest remainders get the leftover particles so the count is exact
+    rest = g.count - counts.sum()
+    order = np.argsort(-(fr * g.count - counts))
+    counts[order[:rest]] += 1
+    r = np.repeat(np.asarray(g.radii, dtype=float), counts)
+    rng.shuffle(r)
+    return r
+
+
+def _pour(g: ParticleGroup, r: np.ndarray, path: str, rng: np.random.Generator) -> np.ndarray:
+    """Random sequential placement without overlap inside the region (largest first)."""
+    assert g.region is not None
+    x0, y0, x1, y1 = g.region
+    order = np.argsort(-r)
+    pos = np.zeros((r.size, 2))
+    placed: list[int] = []
+    cell = 2.0 * r.max()
+    grid: dict[tuple[int, int], list[int]] = {}
+    for k in order:
+        rk = r[k]
+        if x1 - x0 <= 2 * rk or y1 - y0 <= 2 * rk:
+            raise SceneError(f"{path}.region", f"too small for radius {rk}")
+        for _attempt in range(20000):
+            p = np.array([rng.uniform(x0 + rk, x1 - rk), rng.uniform(y0 + rk, y1 - rk)])
+            ci, cj = int(p[0] // cell), int(p[1] // cell)
+            ok = True
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    for m in grid.get((ci + di, cj + dj), ()):
+                        if np.hypot(*(pos[m] - p)) < rk + r[m]:
+                            ok = False
+                            break
+                    if not ok:
+                        break
+                if not ok:
+                    break
+            if ok:
+                pos[k] = p
+                placed.append(k)
+                grid.setdefault((ci, cj), []).append(k)
+                break
+        else:
+            raise SceneError(
+                f"{path}.region",
+                f"cannot place {r.size} particles without overlap in {g.region}; enlarge it",
+            )
+    return pos
+
+
+def _layer(g: ParticleGroup, r: np.ndarray, path: str, rng: np.random.Generator) -> np.ndarray:
+    """Rows of particles resting on a horizontal surface, spread evenly along x.
+
+    Particles fill rows along x in random order; the first row touches the surface
+    (centre at one radius from it), further rows stack away from it by the largest diameter
+    plus the gap. The leftover length of each row is shared out evenly between its members.
+    """
+    assert g.x_range is not None and g.surface_y is not None
+    x0, x1 = g.x_range
+    sign = -1.0 if g.side == "below" else 1.0
+    pos = np.zeros((r.size, 2))
+    dmax = 2.0 * r.max()
+    rows: list[list[int]] = [[]]
+    used = 0.0
+    for k in rng.permutation(r.size):
+        w = 2.0 * r[k] + g.gap
+        if rows[-1] and used + w > x1 - x0:
+            rows.append([])
+            used = 0.0
+        rows[-1].append(int(k))
+        used += w
+    for j, members in enumerate(rows):
+        widths = np.array([2.0 * r[k] + g.gap for k in members])
+        slack = max((x1 - x0) - widths.sum(), 0.0) / len(members)
+        left = x0 + np.concatenate([[0.0], np.cumsum(widths + slack)[:-1]]) + 0.5 * slack
+        base = g.surface_y + sign * (j * (dmax + g.gap))
+        for k, xl, w in zip(members, left, widths):
+            pos[k, 0] = xl + 0.5 * w
+            pos[k, 1] = base + sign * r[k]
+    return pos
+
+
+def _rows_to_arrays(
+    rows: list[dict], g: ParticleGroup, scene: SceneConfig, path: str, gi: int
+) -> ParticleArrays:
+    names = list(scene.materials)
+    allowed = {"x", "y", "radius", "vx", "vy", "omega", "material", "charge"}
+    cols: dict[str, list] = {k: [] for k in allowed}
+    for i, row in enumerate(rows):
+        where = f"{path}.items.{i}" if g.kind == "list" else f"{path} row {i + 2}"
+        if not isinstance(row, dict):
+            raise SceneError(where, f"got {row!r}; expected a mapping of x, y, radius, ...")
+        unknown = set(row) - allowed
+        if unknown:
+            raise SceneError(
+                f"{where}.{sorted(unknown)[0]}", f"unknown column; valid: {sorted(allowed)}"
+            )
+        for k in ("x", "y", "radius"):
+            if k not in row or row[k] in (None, ""):
+                raise SceneError(f"{where}.{k}", "missing")
+        mat = row.get("material") or g.material
+        if mat is None:
+            raise SceneError(f"{where}.material", f"missing (and no group material); {names}")
+        if mat not in scene.materials:
+            raise SceneError(f"{where}.material", f"unknown material {mat!r}; defined: {names}")
+        for k in ("x", "y", "radius", "vx", "vy", "omega", "charge"):
+            val = row.get(k, 0.0)
+            try:
+                val = float(val) if val not in (None, "") else 0.0
+            except (TypeError, ValueError):
+                raise SceneError(f"{where}.{k}", f"got {val!r}; expected a number") from None
+            if not math.isfinite(val):
+                raise SceneError(f"{where}.{k}", f"got {val!r}; expected a finite number")
+            cols[k].append(val)
+        if cols["radius"][-1] <= 0:
+            raise SceneError(f"{where}.radius", f"got {cols['radius'][-1]}; must be > 0")
+        cols["material"].append(names.index(mat))
+    n = len(rows)
+    r = np.array(cols["radius"])
+    rho = np.array([scene.materials[names[m]].density for m in cols["material"]])
+    mass = 4.0 / 3.0 * math.pi * r**3 * rho
+    q = np.array(cols["charge"])
+    qm = q / mass if g.charge_to_mass is None else np.full(n, g.charge_to_mass)
+    return ParticleArrays(
+        np.array(cols["x"]),
+        np.array(cols["y"]),
+        np.array(cols["vx"]),
+        np.array(cols["vy"]),
+        np.array(cols["omega"]),
+        r,
+        np.array(cols["material"], dtype=np.int32),
+        qm,
+        np.full(n, gi, dtype=np.int32),
+    )
+
+
+def _group(scene: SceneConfig, gi: int, rng: np.random.Generator) -> ParticleArrays:
+    g = scene.particles[gi]
+    path = f"particles.{gi}"
+    if g.kind == "list":
+        assert g.items is not None
+        return _rows_to_arrays(g.items, g, scene, path, gi)
+    if g.kind == "csv":
+        assert g.file is not None
+        f = Path(g.file)
+        if not f.is_absolute():
+            f = Path(scene.base_dir) / f
+        if not f.exists():
+            raise SceneError(f"{path}.file", f"{str(f)!r} does not exist")
+        with f.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        if not rows:
+            raise SceneError(f"{path}.file", f"{str(f)!r} has no rows")
+        return _rows_to_arrays(rows, g, scene, f"{path}.file {f}", gi)
+    r = _radii(g, path, rng)
+    pos = _pour(g, r, path, rng) if g.kind == "pour" else _layer(g, r, path, rng)
+    n = r.size
+    v = g.velocity or [0.0, 0.0]
+    if g.charge_to_mass_distribution is not None:
+        qm = _draw(g.charge_to_mass_distribution, n, rng)
+    else:
+        qm = np.full(n, g.charge_to_mass or 0.0)
+    assert g.material is not None
+    mat = list(scene.materials).index(g.material)
+    return ParticleArrays(
+        pos[:, 0].copy(),
+        pos[:, 1].copy(),
+        np.full(n, float(v[0])),
+        np.full(n, float(v[1])),
+        np.zeros(n),
+        r,
+        np.full(n, mat, dtype=np.int32),
+        qm,
+        np.full(n, gi, dtype=np.int32),
+    )
+
+
+def build_particles(scene: SceneConfig) -> ParticleArrays:
+    """All particles of a scene, groups in order, drawn with ``simulation.seed``."""
+    rng = np.random.default_rng(scene.simulation.seed)
+    parts = [_group(scene, gi, rng) for gi in range(len(scene.particles))]
+    return ParticleArrays(
+        *[np.concatenate([getattr(p, f) for p in parts]) for f in ParticleArrays.__dataclass_fields__]
+    )

@@ -1,0 +1,596 @@
+"""Headless rendering of 2D particle frames to PNG images and MP4 videos.
+
+Frames are drawn with Pillow's ``ImageDraw`` at ``SceneView.supersample`` (default
+``SUPERSAMPLE`` = 2) times the output resolution and box-filtered down, which anti-aliases disc
+edges and walls. Text (time, step, labels, gauge) is drawn afterwards at the output resolution
+with a TrueType font, so it stays crisp. No display or GPU is needed.
+
+World coordinates have y pointing up; image rows grow downward, so the mapping flips y.
+The world box ``[xmin_m, xmax_m] x [ymin_m, ymax_m]`` is fitted into the image inside a margin of
+``SceneView.margin_px`` pixels with one scale for both axes (discs stay round).
+
+Typical use::
+
+    view = SceneView(-0.1, 0.1, 0.0, 0.2, walls=[((-0.1, 0.0), (0.1, 0.0))])
+    renderer = FrameRenderer(view)
+    with VideoWriter("out.mp4", fps=30) as video:
+        for frame in frames:
+            video.append(renderer.render(frame.x, frame.y, frame.r, frame.kind, [f"t = {t:.3f} s"]))
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Self
+
+import numpy as np
+from numpy.typing import ArrayLike
+from PIL import Image, ImageDraw, ImageFont
+
+__all__ = [
+    "DEFAULT_PALETTE",
+    "SUPERSAMPLE",
+    "Band",
+    "FrameRenderer",
+    "SceneView",
+    "VideoWriter",
+    "save_png",
+]
+
+RGB = tuple[int, int, int]
+Point = tuple[float, float]
+
+#: Supersampling factor used for anti-aliasing (drawing at this multiple, then box-filtering down).
+SUPERSAMPLE = 2
+
+#: Eight well separated colours (Matplotlib "tab10" without grey and olive).
+DEFAULT_PALETTE: tuple[RGB, ...] = (
+    (31, 119, 180),  # blue
+    (255, 127, 14),  # orange
+    (44, 160, 44),  # green
+    (214, 39, 40),  # red
+    (148, 103, 189),  # purple
+    (140, 86, 75),  # brown
+    (227, 119, 194),  # pink
+    (23, 190, 207),  # cyan
+)
+
+_WALL_COLOUR: RGB = (50, 50, 50)
+_PERIODIC_COLOUR: RGB = (150, 150, 150)
+_BAR_POSITIVE: RGB = (214, 39, 40)
+_BAR_NEGATIVE: RGB = (31, 119, 180)
+_OUTLINE_MIN_RADIUS_PX = 3.0
+_MIN_RADIUS_PX = 1.0
+_FONT_CANDIDATES = (
+    "DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "LiberationSans-Regular.ttf",
+    "Arial.ttf",
+)
+
+
+@dataclass
+class Band:
+    """A marked x-interval drawn on a horizontal wall, e.g. the image area on the photoconductor.
+
+    Attributes:
+        x0_m: Left end of the interval (m).
+        x1_m: Right end of the interval (m).
+        y_m: Height of the wall the band lies on (m).
+        color: RGB colour of the band.
+        label: Optional text drawn next to the band (on the outside of the scene where possible).
+    """
+
+    x0_m: float
+    x1_m: float
+    y_m: float
+    color: RGB
+    label: str = ""
+
+
+@dataclass
+class SceneView:
+    """What part of the world is shown and how the static scene looks.
+
+    Attributes:
+        xmin_m: Left edge of the world box shown (m).
+        xmax_m: Right edge of the world box shown (m).
+        ymin_m: Bottom edge of the world box shown (m).
+        ymax_m: Top edge of the world box shown (m).
+        width_px: Image width in pixels (including the margins).
+        height_px: Image height in pixels; ``None`` keeps the world box aspect ratio. When given,
+            the box is fitted with one scale for both axes and centred (letterboxed).
+        walls: Wall segments ``((x0, y0), (x1, y1))`` in world coordinates (m).
+        bands: Marked intervals on walls, see :class:`Band`.
+        periodic_x: If true, discs crossing ``xmin_m``/``xmax_m`` are also drawn wrapped on the
+            other side, discs are clipped to the box in x and the periodic edges are dashed.
+        background: Background RGB colour.
+        palette: Disc colours, indexed by ``color_index % len(palette)``.
+        title: Optional title, drawn centred in its own strip above the world box.
+        margin_px: Empty border around the world box, so walls on the box edge stay visible.
+        font_px: Font size for text; ``None`` picks one from the image width.
+        supersample: Anti-aliasing factor (draw at this multiple, then box-filter down); 1 turns
+            anti-aliasing off, which is roughly twice as fast for large frames.
+    """
+
+    xmin_m: float
+    xmax_m: float
+    ymin_m: float
+    ymax_m: float
+    width_px: int = 800
+    height_px: int | None = None
+    walls: list[tuple[Point, Point]] = field(default_factory=list)
+    bands: list[Band] = field(default_factory=list)
+    periodic_x: bool = False
+    background: RGB = (255, 255, 255)
+    palette: list[RGB] = field(default_factory=lambda: list(DEFAULT_PALETTE))
+    title: str = ""
+    margin_px: int = 16
+    font_px: int | None = None
+    supersample: int = SUPERSAMPLE
+
+
+@lru_cache(maxsize=16)
+def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    """Return a TrueType font of ``size`` pixels, falling back to Pillow's built-in font."""
+    for name in _FONT_CANDIDATES:
+        try:
+            return ImageFont.truetype(name, size)
+        except OSError:
+            continue
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # very old Pillow without a scalable default font
+        return ImageFont.load_default()
+
+
+def _darker(c: RGB, f: float = 0.55) -> RGB:
+    """Return colour ``c`` scaled towards black by factor ``f``."""
+    return (int(c[0] * f), int(c[1] * f), int(c[2] * f))
+
+
+def _blend(a: RGB, b: RGB, t: float) -> RGB:
+    """Return the colour ``(1 - t) * a + t * b``."""
+    return (
+        round(a[0] + t * (b[0] - a[0])),
+        round(a[1] + t * (b[1] - a[1])),
+        round(a[2] + t * (b[2] - a[2])),
+    )
+
+
+def _ink_for(background: RGB) -> RGB:
+    """Return black or white, whichever contrasts with ``background``."""
+    lum = 0.299 * background[0] + 0.587 * background[1] + 0.114 * background[2]
+    return (0, 0, 0) if lum > 128 else (255, 255, 255)
+
+
+class FrameRenderer:
+    """Render particle frames of one :class:`SceneView` to RGB arrays.
+
+    The static part of the scene (background) is prepared once; each :meth:`render` call draws
+    discs, walls, bands and overlays on a copy.
+    """
+
+    def __init__(self, view: SceneView) -> None:
+        """Set up the world-to-pixel mapping for ``view``.
+
+        Args:
+            view: Scene description. Its box must have positive width and height.
+
+        Raises:
+            ValueError: If the box is empty or the image would be too small.
+        """
+        wx = view.xmax_m - view.xmin_m
+        wy = view.ymax_m - view.ymin_m
+        if not (wx > 0 and wy > 0):
+            raise ValueError(
+                f"empty world box: x [{view.xmin_m}, {view.xmax_m}], "
+                f"y [{view.ymin_m}, {view.ymax_m}]"
+            )
+        if not view.palette:
+            raise ValueError("palette must not be empty")
+        if int(view.supersample) < 1:
+            raise ValueError("supersample must be >= 1")
+        self._ss = int(view.supersample)
+        self.view = view
+        self.width_px = int(view.width_px)
+        self._font_px = int(view.font_px) if view.font_px else max(10, round(self.width_px / 60))
+        self._small_font_px = max(9, round(self._font_px * 0.85))
+        self._font = _font(self._font_px)
+        self._small_font = _font(self._small_font_px)
+        #: Height of the title strip above the world box (0 without a title).
+        self._title_px = self._font_px + 6 if view.title else 0
+        m = int(view.margin_px)
+        top = m + self._title_px
+        inner_w = self.width_px - 2 * m
+        if inner_w < 2:
+            raise ValueError("width_px too small for margin_px")
+        if view.height_px is None:
+            scale = inner_w / wx
+            self.height_px = round(wy * scale) + m + top
+            off_x, off_y = float(m), float(top)
+        else:
+            self.height_px = int(view.height_px)
+            inner_h = self.height_px - m - top
+            if inner_h < 2:
+                raise ValueError("height_px too small for margin_px and title")
+            scale = min(inner_w / wx, inner_h / wy)
+            off_x = m + 0.5 * (inner_w - wx * scale)
+            off_y = top + 0.5 * (inner_h - wy * scale)
+        #: Pixels per metre in the output image.
+        self.scale_px_per_m = float(scale)
+        self._off_x = off_x
+        self._off_y = off_y
+        self._palette = np.asarray(view.palette, dtype=np.int64).reshape(-1, 3)
+        self._palette_t = [tuple(int(v) for v in c) for c in self._palette]
+        self._outline_t = [_darker(c) for c in self._palette_t]
+        self._ink = _ink_for(view.background)
+        ss = self._ss
+        self._canvas_size = (self.width_px * ss, self.height_px * ss)
+
+    # ------------------------------------------------------------------ mapping
+    def world_to_px(self, x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Map world coordinates (m) to continuous output-pixel coordinates.
+
+        Pixel ``(i, j)`` (column, row) covers ``[i, i+1) x [j, j+1)``, so its centre is at
+        ``(i + 0.5, j + 0.5)``. Rows grow downward, world y grows upward.
+
+        Args:
+            x: World x (m), scalar or array.
+            y: World y (m), scalar or array.
+
+        Returns:
+            ``(px, py)`` as float arrays (column, row).
+        """
+        v = self.view
+        px = self._off_x + (np.asarray(x, dtype=np.float64) - v.xmin_m) * self.scale_px_per_m
+        py = self._off_y + (v.ymax_m - np.asarray(y, dtype=np.float64)) * self.scale_px_per_m
+        return px, py
+
+    # ------------------------------------------------------------------ render
+    def render(
+        self,
+        x: ArrayLike,
+        y: ArrayLike,
+        radius: ArrayLike,
+        color_index: ArrayLike,
+        text_lines: Sequence[str] = (),
+        bar: tuple[float, float, float, str] | None = None,
+        legend: Sequence[tuple[int, str]] = (),
+    ) -> np.ndarray:
+        """Draw one frame.
+
+        Args:
+            x: Disc centre x (m), shape ``(n,)``.
+            y: Disc centre y (m), shape ``(n,)``.
+            radius: Disc radii (m), shape ``(n,)`` or scalar. Drawn at least 1 px in radius.
+            color_index: Palette index per disc (taken modulo the palette length), shape ``(n,)``
+                or scalar.
+            text_lines: Lines drawn at the top left (time, step, ...).
+            bar: ``(value, vmin, vmax, label)``: a vertical gauge at the right edge, filled from
+                zero (or ``vmin`` if zero is out of range) to ``value``; positive values red,
+                negative blue. ``label`` is drawn above it, e.g. ``"U_roll = -300 V"``.
+            legend: ``(color_index, label)`` entries drawn at the bottom left.
+
+        Returns:
+            RGB image as a ``(height_px, width_px, 3)`` uint8 array.
+        """
+        view = self.view
+        ss = self._ss
+        xa = np.asarray(x, dtype=np.float64).ravel()
+        n = xa.size
+        ya = np.asarray(y, dtype=np.float64).ravel()
+        if ya.size != n:
+            raise ValueError(f"x and y sizes differ: {n} vs {ya.size}")
+        ra = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n,)) if n else np.zeros(0)
+        ci = (
+            np.broadcast_to(np.asarray(color_index, dtype=np.int64), (n,))
+            if n
+            else np.zeros(0, int)
+        )
+
+        img = Image.new("RGB", self._canvas_size, view.background)
+        draw = ImageDraw.Draw(img)
+        if n:
+            self._draw_discs(draw, xa, ya, ra, ci)
+        if view.periodic_x:
+            self._clip_periodic(img, draw)
+        self._draw_walls(draw)
+        self._draw_bands(draw)
+
+        out = img.reduce(ss) if ss > 1 else img
+        if (
+            text_lines
+            or bar is not None
+            or legend
+            or view.title
+            or any(b.label for b in view.bands)
+        ):
+            self._draw_overlays(out, list(text_lines), bar, list(legend))
+        return np.asarray(out).copy()
+
+    # ------------------------------------------------------------------ pieces
+    def _draw_discs(
+        self, draw: ImageDraw.ImageDraw, x: np.ndarray, y: np.ndarray, r: np.ndarray, ci: np.ndarray
+    ) -> None:
+        """Draw discs onto the supersampled image, with periodic copies if enabled."""
+        view = self.view
+        ss = self._ss
+        if view.periodic_x:
+            period = view.xmax_m - view.xmin_m
+            left = x - r < view.xmin_m
+            right = x + r > view.xmax_m
+            x = np.concatenate([x, x[left] + period, x[right] - period])
+            y = np.concatenate([y, y[left], y[right]])
+            r = np.concatenate([r, r[left], r[right]])
+            ci = np.concatenate([ci, ci[left], ci[right]])
+        px, py = self.world_to_px(x, y)
+        rp = np.maximum(r * self.scale_px_per_m, _MIN_RADIUS_PX)
+        # Cull discs entirely outside the image.
+        vis = (px + rp > 0) & (px - rp < self.width_px) & (py + rp > 0) & (py - rp < self.height_px)
+        vis &= np.isfinite(px) & np.isfinite(py) & np.isfinite(rp)
+        if not np.all(vis):
+            px, py, rp, ci = px[vis], py[vis], rp[vis], ci[vis]
+        if px.size == 0:
+            return
+        k = ci % len(self._palette_t)
+        pxs, pys, rs = px * ss, py * ss, rp * ss
+        # PIL's ellipse covers pixel columns x0..x1 inclusive, so subtract one at the far side.
+        boxes = np.stack([pxs - rs, pys - rs, pxs + rs - 1.0, pys + rs - 1.0], axis=1).tolist()
+        outlined = (rp >= _OUTLINE_MIN_RADIUS_PX).tolist()
+        kl = k.tolist()
+        fills, outs = self._palette_t, self._outline_t
+        ellipse = draw.ellipse
+        for box, kk, ol in zip(boxes, kl, outlined, strict=True):
+            if ol:
+                ellipse(box, fill=fills[kk], outline=outs[kk], width=ss)
+            else:
+                ellipse(box, fill=fills[kk])
+
+    def _clip_periodic(self, img: Image.Image, draw: ImageDraw.ImageDraw) -> None:
+        """Blank the margins left/right of a periodic box and dash its periodic edges."""
+        ss = self._ss
+        bg = self.view.background
+        x0, y0 = self.world_to_px(self.view.xmin_m, self.view.ymax_m)
+        x1, y1 = self.world_to_px(self.view.xmax_m, self.view.ymin_m)
+        w, h = img.size
+        xl, xr = round(float(x0) * ss), round(float(x1) * ss)
+        if xl > 0:
+            draw.rectangle((0, 0, xl - 1, h), fill=bg)
+        if xr < w:
+            draw.rectangle((xr, 0, w, h), fill=bg)
+        ya, yb = float(y0) * ss, float(y1) * ss
+        dash = 6 * ss
+        for xe in (xl, xr - 1):
+            yy = ya
+            while yy < yb:
+                draw.line((xe, yy, xe, min(yy + dash, yb)), fill=_PERIODIC_COLOUR, width=ss)
+                yy += 2 * dash
+
+    def _draw_walls(self, draw: ImageDraw.ImageDraw) -> None:
+        """Draw wall segments as dark 2 px lines."""
+        ss = self._ss
+        for (xa, ya), (xb, yb) in self.view.walls:
+            p, q = self.world_to_px([xa, xb], [ya, yb])
+            draw.line((p[0] * ss, q[0] * ss, p[1] * ss, q[1] * ss), fill=_WALL_COLOUR, width=2 * ss)
+
+    def _draw_bands(self, draw: ImageDraw.ImageDraw) -> None:
+        """Draw bands as 5 px thick coloured strips centred on their wall."""
+        ss = self._ss
+        half = 2.5 * ss
+        for b in self.view.bands:
+            p, q = self.world_to_px([b.x0_m, b.x1_m], [b.y_m, b.y_m])
+            xa, xb = sorted((float(p[0]) * ss, float(p[1]) * ss))
+            yc = float(q[0]) * ss
+            draw.rectangle((xa, yc - half, xb, yc + half), fill=tuple(b.color))
+
+    def _draw_overlays(
+        self,
+        img: Image.Image,
+        text_lines: list[str],
+        bar: tuple[float, float, float, str] | None,
+        legend: list[tuple[int, str]],
+    ) -> None:
+        """Draw text, gauge, legend, title and band labels at output resolution onto ``img``.
+
+        Text gets a halo in the background colour, so it stays legible over discs and walls.
+        Text lines go to the top left and the legend to the bottom left of the world box, the
+        gauge to its right edge, the title into its own strip above the box.
+        """
+        view = self.view
+        w, h = img.size
+        d = ImageDraw.Draw(img)
+        font, small = self._font, self._small_font
+        fs, sfs = self._font_px, self._small_font_px
+        ink, bg = self._ink, view.background
+        halo = max(1, round(fs / 7))
+        # World box in output pixels (clamped to the image).
+        bx0, by0 = (float(v) for v in self.world_to_px(view.xmin_m, view.ymax_m))
+        bx1, by1 = (float(v) for v in self.world_to_px(view.xmax_m, view.ymin_m))
+        bx0, by0, bx1, by1 = max(bx0, 0.0), max(by0, 0.0), min(bx1, w - 1.0), min(by1, h - 1.0)
+        pad = 4.0
+
+        def text(xy: tuple[float, float], s: str, f: Any, colour: RGB = ink) -> None:
+            d.text(xy, s, fill=colour, font=f, stroke_width=halo, stroke_fill=bg)
+
+        def width(s: str, f: Any) -> float:
+            return float(d.textlength(s, font=f))
+
+        if view.title:
+            tx = max(0.5 * (w - width(view.title, font)), 0.0)
+            text((tx, max(by0 - self._title_px - 2, 0.0)), view.title, font)
+
+        lh = fs + 3
+        for i, s in enumerate(text_lines):
+            text((bx0 + pad + halo, by0 + pad + i * lh), s, font)
+
+        for b in view.bands:
+            if not b.label:
+                continue
+            p, q = self.world_to_px([b.x0_m, b.x1_m], [b.y_m, b.y_m])
+            tw = width(b.label, small)
+            tx = float(np.clip(0.5 * (p[0] + p[1]) - 0.5 * tw, 1.0, max(w - tw - 1.0, 1.0)))
+            yc = float(q[0])
+            below = yc > 0.5 * h  # a band in the lower half gets its label below it
+            ty = yc + 4.0 if below else yc - 6.0 - sfs
+            ty = float(np.clip(ty, 0.0, max(h - sfs - 3.0, 0.0)))
+            text((tx, ty), b.label, small, _darker(tuple(b.color), 0.8))
+
+        if bar is not None:
+            value, vmin, vmax, label = float(bar[0]), float(bar[1]), float(bar[2]), str(bar[3])
+            if not vmax > vmin:
+                vmax = vmin + 1.0
+            gh = max(30.0, 0.35 * (by1 - by0))
+            gw = float(max(8, fs // 2 + 2))
+            t_hi, t_lo = f"{vmax:.3g}", f"{vmin:.3g}"
+            tick_w = max(width(t_hi, small), width(t_lo, small))
+            gx1 = bx1 - pad - halo - tick_w - 4.0
+            gx0 = gx1 - gw
+            gy0 = 0.5 * (by0 + by1 - gh) + 0.5 * lh
+            gy1 = gy0 + gh
+
+            def vy(v: float) -> float:
+                t = (min(max(v, vmin), vmax) - vmin) / (vmax - vmin)
+                return gy1 - t * gh
+
+            base = 0.0 if vmin <= 0.0 <= vmax else vmin
+            ya, yb = sorted((vy(base), vy(value)))
+            d.rectangle((gx0, gy0, gx1, gy1), fill=_blend(bg, ink, 0.08))
+            if yb - ya >= 0.5:
+                col = _BAR_POSITIVE if value >= 0 else _BAR_NEGATIVE
+                d.rectangle((gx0, ya, gx1, yb), fill=col)
+            d.rectangle((gx0, gy0, gx1, gy1), outline=ink, width=1)
+            if vmin < 0.0 < vmax:
+                y0 = round(vy(0.0))
+                d.line((gx0 - 3, y0, gx1 + 3, y0), fill=ink, width=1)
+            text((gx1 + 4.0, gy0 - 0.5 * sfs - 1), t_hi, small)
+            text((gx1 + 4.0, gy1 - 0.5 * sfs - 1), t_lo, small)
+            lw = width(label, small)
+            lx = min(0.5 * (gx0 + gx1) - 0.5 * lw, bx1 - pad - halo - lw)
+            text((lx, gy0 - sfs - 10.0), label, small)
+
+        if legend:
+            llh = sfs + 4
+            x0 = bx0 + pad + halo
+            y0 = by1 - pad - halo - llh * len(legend)
+            for i, (k, s) in enumerate(legend):
+                c = self._palette_t[int(k) % len(self._palette_t)]
+                yy = y0 + i * llh
+                d.ellipse((x0, yy + 2, x0 + sfs - 2, yy + sfs), fill=c, outline=_darker(c), width=1)
+                text((x0 + sfs + 3, yy), s, small)
+
+
+def save_png(img: np.ndarray, path: str | os.PathLike[str], compress_level: int = 3) -> None:
+    """Write an ``(H, W, 3)`` (or ``(H, W)``/``(H, W, 4)``) uint8 array to a PNG file.
+
+    Parent directories are created if missing.
+
+    Args:
+        img: Image array, uint8.
+        path: Output file path.
+        compress_level: zlib level 0-9; 3 is about 1.5x faster than Pillow's 6, ~5% larger.
+    """
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.ascontiguousarray(img, dtype=np.uint8)).save(
+        p, format="PNG", compress_level=compress_level
+    )
+
+
+class VideoWriter:
+    """Append RGB frames to an H.264 MP4 (libx264, yuv420p) using imageio's ffmpeg plugin.
+
+    The frame size is fixed by the first frame, rounded up to even numbers (yuv420p needs even
+    sizes) by repeating the last row/column; later frames of another size are cropped or padded
+    to it. Use as a context manager; if an exception escapes the ``with`` block the frames written
+    so far are kept (the file is finalised, not deleted) and the exception propagates.
+    :meth:`close` may be called more than once.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], fps: int = 30, quality: float = 8.0) -> None:
+        """Prepare a writer; the ffmpeg process starts with the first frame.
+
+        Args:
+            path: Output ``.mp4`` path; parent directories are created if missing.
+            fps: Frames per second.
+            quality: imageio quality, 0 (worst) to 10 (best).
+        """
+        self.path = Path(path)
+        self.fps = int(fps)
+        self.quality = float(quality)
+        self.frames_written = 0
+        self._writer: Any = None
+        self._size: tuple[int, int] | None = None  # (H, W), even
+        self._closed = False
+
+    def __enter__(self) -> Self:
+        """Return the writer itself."""
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        """Finalise the file (also when an exception is propagating)."""
+        self.close()
+
+    def _fit(self, img: np.ndarray) -> np.ndarray:
+        """Return ``img`` as contiguous uint8 RGB of the video size (crop or edge-pad)."""
+        a = np.asarray(img)
+        if a.ndim == 2:
+            a = np.repeat(a[:, :, None], 3, axis=2)
+        elif a.shape[2] == 4:
+            a = a[:, :, :3]
+        if a.dtype != np.uint8:
+            a = np.clip(a, 0, 255).astype(np.uint8)
+        if self._size is None:
+            self._size = (a.shape[0] + a.shape[0] % 2, a.shape[1] + a.shape[1] % 2)
+        th, tw = self._size
+        a = a[:th, :tw]
+        ph, pw = th - a.shape[0], tw - a.shape[1]
+        if ph or pw:
+            a = np.pad(a, ((0, ph), (0, pw), (0, 0)), mode="edge")
+        return np.ascontiguousarray(a)
+
+    def append(self, img: np.ndarray) -> None:
+        """Append one ``(H, W, 3)`` uint8 frame.
+
+        Raises:
+            RuntimeError: If the writer was closed.
+        """
+        if self._closed:
+            raise RuntimeError(f"VideoWriter for {self.path} is closed")
+        frame = self._fit(img)
+        if self._writer is None:
+            import imageio.v2 as iio
+
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = iio.get_writer(
+                str(self.path),
+                format="FFMPEG",  # type: ignore[arg-type]
+                mode="I",
+                fps=self.fps,
+                codec="libx264",
+                pixelformat="yuv420p",
+                quality=self.quality,
+                macro_block_size=1,
+                ffmpeg_log_level="error",
+            )
+        self._writer.append_data(frame)
+        self.frames_written += 1
+
+    def close(self) -> None:
+        """Finalise the MP4. Safe to call more than once; a writer with no frames writes no file."""
+        if self._closed:
+            return
+        self._closed = True
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.close()
