@@ -36,5 +36,5 @@ particles:
 output:
   frames: 110          # one every 5 ms
   timeseries_samples: 550
-  image_width: 640
+  image_width: 400
   fps: 25

@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -156,8 +157,11 @@ def run_scene(
     ts = csv.writer(ts_file)
     ts.writerow(["time_s", "step", "kinetic_energy_J", "contacts", "max_overlap_over_radius"])
     video = VideoWriter(out / f"{s.name}.mp4", fps=o.fps) if o.video else None
+    writer = ThreadPoolExecutor(max_workers=1)
+    pending: list[Future] = []
     t_start = time.perf_counter()
     compile_s = 0.0
+    step_s = 0.0
     max_overlap = 0.0
     frame_no = 0
 
@@ -181,10 +185,11 @@ def run_scene(
             vdev = float(roll_voltage(sim.time, sim.waveform))
             bar = (vdev, min(es.v_low, 0.0), max(es.v_high, 0.0), f"roll {vdev:+.0f} V")
         img = renderer.render(st["x"], st["y"], st["radius"], colour, lines, bar, legend)
+        # encoding runs on a writer thread, overlapping the next chunk of steps
         if o.png:
-            save_png(img, frames_dir / f"frame_{frame_no:05d}.png")
+            pending.append(writer.submit(save_png, img, frames_dir / f"frame_{frame_no:05d}.png", 1))
         if video is not None:
-            video.append(img)
+            pending.append(writer.submit(video.append, img))
         if live is not None:
             live.show(st, colour)
         frame_no += 1
@@ -203,7 +208,9 @@ def run_scene(
         while sim.step_count < total:
             target = min(next_sample, next_frame, total)
             if target > sim.step_count:
+                t_adv = time.perf_counter()
                 sim.advance(target - sim.step_count)
+                step_s += time.perf_counter() - t_adv
             if sim.step_count >= next_sample:
                 sample()
                 next_sample += sample_every
@@ -225,6 +232,10 @@ def run_scene(
         run_s = time.perf_counter() - t_start - compile_s
         raise
     finally:
+        writer.shutdown(wait=True)
+        for fut in pending:
+            if fut.exception() is not None and summary["status"] == "completed":
+                summary["status"] = f"failed writing output: {fut.exception()}"
         ts_file.close()
         if video is not None:
             video.close()
@@ -239,9 +250,11 @@ def run_scene(
                 "wall_time_s": {
                     "compile": compile_s,
                     "run": run_s,
+                    "stepping": step_s,
+                    "output": max(run_s - step_s, 0.0),
                     "total": time.perf_counter() - t_start,
                 },
-                "particle_steps_per_s": sim.n * steps_run / max(run_s, 1e-9),
+                "particle_steps_per_s": sim.n * steps_run / max(step_s, 1e-9),
                 "final_kinetic_energy_J": sim.kinetic_energy(),
                 "max_overlap_over_radius": max_overlap,
                 "neighbour_rebuilds": sim.rebuilds,

@@ -71,7 +71,7 @@ def stability_limit(scene: SceneConfig, p: ParticleArrays, tables: PairTables) -
         for rr in {float(r.min()), float(r.max())}:
             m, j = mass_and_inertia(np.array(rr), np.array(dens[mi]))
             reps.append((int(mi), rr, float(m), float(j)))
-    partners = [(a, r, m, jj, False) for a, r, m, jj in reps]
+    partners = [(a, r, m, jj, False) for a, r, m, jj in reps] if p.n > 1 else []
     partners += [
         (names.index(w.material), math.inf, math.inf, math.inf, True) for w in scene.all_walls()
     ]

@@ -1,0 +1,49 @@
+"""Shared fixtures: one Taichi CPU runtime per test session, and small scene builders."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import pytest
+
+from taichi_dem.runtime import init_taichi
+
+GLASS = {"youngs_modulus": 4.9e9, "poisson_ratio": 0.23, "density": 2500.0}
+WALL = {"youngs_modulus": 3.9e9, "poisson_ratio": 0.25, "density": 2500.0}
+FLOOR = {"kind": "halfplane", "point": [0.0, 0.0], "normal": [0.0, 1.0], "material": "wall"}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def ti_cpu():
+    """Taichi on the CPU backend in float64, initialised once for the whole session.
+
+    Tests that need float32 re-initialise through taichi_dem.runtime.init_taichi, which resets
+    Taichi only when the precision changes.
+    """
+    init_taichi("cpu", "float64")
+    yield
+
+
+def scene(
+    items: list[dict[str, Any]],
+    dt: float,
+    steps: int,
+    walls: list[dict[str, Any]] | None = None,
+    **sections: Any,
+) -> dict[str, Any]:
+    """A scene dict with explicit particles of material 'glass' and optional walls."""
+    s: dict[str, Any] = {
+        "name": "test",
+        "simulation": {"dt": dt, "steps": steps},
+        "materials": {"glass": dict(GLASS), "wall": dict(WALL)},
+        "friction": {"glass/glass": 0.25, "glass/wall": 0.17},
+        "particles": [{"kind": "list", "material": "glass", "items": copy.deepcopy(items)}],
+        "walls": walls or [],
+    }
+    for k, v in sections.items():
+        if isinstance(v, dict) and isinstance(s.get(k), dict):
+            s[k].update(v)
+        else:
+            s[k] = v
+    return s

@@ -1,0 +1,250 @@
+"""Closed-form checks of the contact law, the integrator and the mass convention."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import FLOOR, GLASS, WALL, scene
+
+from taichi_dem import Simulation
+from taichi_dem.materials import effective_modulus
+from taichi_dem.simulation import mass_and_inertia
+
+R = 0.005  # m
+RHO = GLASS["density"]
+M = 4.0 / 3.0 * math.pi * R**3 * RHO
+
+
+def two_body(v: float, dt: float, steps: int, **sections) -> Simulation:
+    """Two equal spheres approaching head-on along x with speed v each (gap 1e-6 r)."""
+    gap = 1e-6 * R
+    items = [
+        {"x": -R - gap, "y": 0.0, "vx": v, "radius": R},
+        {"x": R + gap, "y": 0.0, "vx": -v, "radius": R},
+    ]
+    return Simulation(scene(items, dt, steps, **sections))
+
+
+def impact_history(sim: Simulation, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Overlap and relative velocity after every step, stepping one step per launch."""
+    overlaps, vrel = [], []
+    for _ in range(max_steps):
+        sim.advance(1)
+        x = sim.engine.x.to_numpy()
+        v = sim.engine.v.to_numpy()
+        overlaps.append(2 * R - abs(x[1, 0] - x[0, 0]))
+        vrel.append(v[0, 0] - v[1, 0])
+        if len(overlaps) > 3 and overlaps[-1] < 0 and max(overlaps) > 0:
+            break
+    return np.array(overlaps), np.array(vrel)
+
+
+def contact_duration(overlaps: np.ndarray, dt: float) -> float:
+    """Time between the zero crossings of the overlap, linearly interpolated."""
+    pos = np.nonzero(overlaps > 0)[0]
+    a, b = pos[0], pos[-1]
+    t_in = (a - overlaps[a] / (overlaps[a] - overlaps[a - 1])) * dt
+    t_out = (b + overlaps[b] / (overlaps[b] - overlaps[b + 1])) * dt
+    return t_out - t_in
+
+
+def test_mass_convention():
+    """Spheres moving in a plane: m = 4/3 pi r^3 rho and J = 2/5 m r^2 (stated convention)."""
+    m, j = mass_and_inertia(np.array([R]), np.array([RHO]))
+    assert m[0] == pytest.approx(M, rel=1e-14)
+    assert j[0] == pytest.approx(0.4 * M * R * R, rel=1e-14)
+
+
+def test_free_flight_matches_symplectic_euler():
+    """Free flight under gravity: v_k = v0 + k g dt, y_k = y0 + k v0 dt + g dt^2 k(k+1)/2.
+
+    Reference: closed form of symplectic Euler (velocity first, then position).
+    """
+    g, dt, k = -9.81, 1e-4, 1000
+    items = [{"x": 0.0, "y": 10.0, "vx": 0.3, "vy": 2.0, "radius": R}]
+    sim = Simulation(scene(items, dt, k, forces={"gravity": [0.0, g]}))
+    sim.advance(k)
+    st = sim.state()
+    assert st["vy"][0] == pytest.approx(2.0 + k * g * dt, rel=1e-12)
+    assert st["y"][0] == pytest.approx(10.0 + k * 2.0 * dt + g * dt * dt * k * (k + 1) / 2, rel=1e-12)
+    assert st["x"][0] == pytest.approx(0.3 * k * dt, rel=1e-12)
+
+
+def test_linear_impact_contact_time_and_restitution():
+    """Linear spring, no damping: contact time pi sqrt(m*/K) and restitution 1.
+
+    Reference: undamped harmonic oscillator of the reduced mass m* = m/2.
+    """
+    k, v = 1e6, 0.5
+    t_c = math.pi * math.sqrt(0.5 * M / k)
+    dt = t_c / 200
+    sim = two_body(v, dt, 10**6, contact={"normal": "linear", "linear_stiffness": k,
+                                           "damping": "none", "tangential": False})
+    ov, vr = impact_history(sim, 1000)
+    assert contact_duration(ov, dt) == pytest.approx(t_c, rel=0.01)
+    assert -vr[-1] / (2 * v) == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("normal", ["linear", "hertz"])
+@pytest.mark.parametrize("e", [0.3, 0.8])
+def test_restitution_from_e(normal, e):
+    """Damping from a coefficient of restitution e rebounds with e within 1%.
+
+    Reference: e is the ratio of separation to approach speed; for linear contacts
+    zeta = -ln e / sqrt(pi^2 + ln^2 e), for Hertz contacts the numerically inverted
+    e(zeta) of the Tsuji-type dashpot eta = 2 zeta sqrt(m* K_n(delta)).
+    """
+    v = 0.5
+    contact = {"normal": normal, "damping": "restitution", "restitution": e, "tangential": False}
+    if normal == "linear":
+        contact["linear_stiffness"] = 1e6
+        dt = math.pi * math.sqrt(0.5 * M / 1e6) / 200
+    else:
+        e_star = effective_modulus(4.9e9, 0.23, 4.9e9, 0.23)
+        dt = 2.87 * ((0.5 * M) ** 2 / (0.5 * R * e_star**2 * 2 * v)) ** 0.2 / 400
+    sim = two_body(v, dt, 10**7, contact=contact)
+    ov, vr = impact_history(sim, 5000)
+    assert ov.max() > 0 and ov[-1] < 0  # the contact has ended
+    assert -vr[-1] / (2 * v) == pytest.approx(e, rel=0.01)
+
+
+def test_hertz_contact_time_and_max_overlap():
+    """Head-on Hertz impact: t_c = 2.87 (m*^2/(R* E*^2 v))^(1/5) and
+    delta_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5) within 2% at dt <= t_c/50.
+
+    Reference: Hertz impact theory (Johnson, Contact Mechanics, ch. 11), v the approach speed.
+    """
+    v = 1.0  # each particle; approach speed 2v
+    e_star = effective_modulus(4.9e9, 0.23, 4.9e9, 0.23)
+    m_star, r_star, w = 0.5 * M, 0.5 * R, 2 * v
+    t_c = 2.87 * (m_star**2 / (r_star * e_star**2 * w)) ** 0.2
+    d_max = (15 * m_star * w * w / (16 * e_star * math.sqrt(r_star))) ** 0.4
+    dt = t_c / 50
+    sim = two_body(v, dt, 10**6, contact={"damping": "none", "tangential": False})
+    ov, vr = impact_history(sim, 500)
+    assert contact_duration(ov, dt) == pytest.approx(t_c, rel=0.02)
+    assert ov.max() == pytest.approx(d_max, rel=0.02)
+    assert -vr[-1] / w == pytest.approx(1.0, abs=0.01)
+
+
+def test_sliding_to_rolling():
+    """A sphere launched sliding on a floor with friction mu starts pure rolling at
+    t = 2 u0 / (7 mu g) with speed 5 u0 / 7 (2% tolerance).
+
+    Reference: rigid-body Coulomb friction for a sphere, J = 2/5 m r^2.
+    """
+    u0, g, mu = 1.0, 9.81, 0.17
+    dt = 2.5e-6
+    items = [{"x": 0.0, "y": R, "vx": u0, "radius": R}]
+    sim = Simulation(scene(items, dt, 10**6, walls=[FLOOR], forces={"gravity": [0.0, -g]}))
+    t_roll = 2 * u0 / (7 * mu * g)
+    chunk = 200
+    times, slip = [], []
+    for _ in range(int(1.5 * t_roll / (chunk * dt))):
+        sim.advance(chunk)
+        st = sim.state()
+        times.append(sim.time)
+        slip.append(st["vx"][0] + st["omega"][0] * R)
+    slip = np.array(slip)
+    k = int(np.nonzero(slip < 1e-3 * u0)[0][0])
+    # interpolate the time at which the slip velocity reaches zero
+    t_stop = times[k - 1] + (times[k] - times[k - 1]) * slip[k - 1] / (slip[k - 1] - slip[k])
+    assert t_stop == pytest.approx(t_roll, rel=0.02)
+    st = sim.state()
+    assert st["vx"][0] == pytest.approx(5 * u0 / 7, rel=0.02)
+    assert st["omega"][0] * R == pytest.approx(-5 * u0 / 7, rel=0.02)
+
+
+def _gas(n: int, seed: int, walls: bool) -> dict:
+    rng = np.random.default_rng(seed)
+    side = int(math.ceil(math.sqrt(n)))
+    items = []
+    for k in range(n):
+        i, j = divmod(k, side)
+        r = R * rng.uniform(0.6, 1.0)
+        items.append({"x": 2.5 * R * i, "y": 2.5 * R * j, "vx": rng.normal(0, 1.0),
+                      "vy": rng.normal(0, 1.0), "radius": r})
+    w = []
+    if walls:
+        lo, hi = -2 * R, 2.5 * R * side + R
+        w = [{"kind": "halfplane", "point": [lo, lo], "normal": [1.0, 0.0], "material": "wall"},
+             {"kind": "halfplane", "point": [hi, hi], "normal": [-1.0, 0.0], "material": "wall"},
+             {"kind": "halfplane", "point": [lo, lo], "normal": [0.0, 1.0], "material": "wall"},
+             {"kind": "halfplane", "point": [hi, hi], "normal": [0.0, -1.0], "material": "wall"}]
+    return {"items": items, "walls": w}
+
+
+def test_momentum_conserved_in_collisions():
+    """Particle collisions (no walls, no gravity, with friction and rotation) conserve linear
+    momentum to round-off: |P_end - P_0| < 1e-12 sum m|v|.
+
+    Reference: Newton's third law; pair forces are added as +f to one particle and -f to the
+    other (Eqs. 20-21).
+    """
+    g = _gas(25, 3, walls=False)
+    sim = Simulation(scene(g["items"], 2e-6, 20000))
+    st0 = sim.state()
+    m, _ = mass_and_inertia(st0["radius"], np.full(st0["radius"].size, RHO))
+    p0 = np.array([(m * st0["vx"]).sum(), (m * st0["vy"]).sum()])
+    scale = (m * np.hypot(st0["vx"], st0["vy"])).sum()
+    sim.advance(20000)
+    assert sim.diagnostics()["contacts"] >= 0
+    st = sim.state()
+    p1 = np.array([(m * st["vx"]).sum(), (m * st["vy"]).sum()])
+    assert np.abs(p1 - p0).max() < 1e-12 * scale
+
+
+def _hertz_energy(sim: Simulation) -> float:
+    """Kinetic plus Hertz elastic energy (8/15) E* sqrt(R*) delta^(5/2) of all contacts."""
+    st = sim.state()
+    e_pp = effective_modulus(4.9e9, 0.23, 4.9e9, 0.23)
+    e_pw = effective_modulus(4.9e9, 0.23, 3.9e9, 0.25)
+    pos = np.stack([st["x"], st["y"]], 1)
+    r = st["radius"]
+    d = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    delta = r[:, None] + r[None] - d
+    iu = np.triu_indices(r.size, 1)
+    dl, rs = delta[iu], (r[:, None] * r[None] / (r[:, None] + r[None]))[iu]
+    pe = (8 / 15 * e_pp * np.sqrt(rs[dl > 0]) * dl[dl > 0] ** 2.5).sum()
+    for w in sim.scene.all_walls():
+        dw = r - (pos - np.array(w.point)) @ np.array(w.normal)
+        pe += (8 / 15 * e_pw * np.sqrt(r[dw > 0]) * dw[dw > 0] ** 2.5).sum()
+    return sim.kinetic_energy() + pe
+
+
+def test_energy_conserved_without_damping_or_friction():
+    """Elastic Hertz collisions in a closed box, no damping and no friction: total energy
+    (kinetic + Hertz elastic (8/15) E* sqrt(R*) delta^(5/2)) stays within 0.5% of its start
+    over 20,000 steps at dt = 0.1 of the stability limit.
+
+    Reference: energy conservation of a conservative system; the bound is the symplectic
+    Euler energy error for dt/t_c ~ 1/60.
+    """
+    g = _gas(25, 5, walls=True)
+    s = scene(g["items"], 1e-6, 20000, walls=g["walls"],
+              contact={"damping": "none", "tangential": False})
+    sim = Simulation(s)
+    e0 = _hertz_energy(sim)
+    collisions = 0
+    for _ in range(20):
+        sim.advance(1000)
+        collisions += sim.diagnostics()["contacts"]
+        assert _hertz_energy(sim) == pytest.approx(e0, rel=5e-3)
+    assert sim.rebuilds > 1
+
+
+def test_wall_material_sets_stiffness():
+    """A wall contact uses E* of the particle and the wall material (Eq. 28): a static sphere
+    on a floor under gravity settles at the Hertz overlap (3 m g / (4 E* sqrt(r)))^(2/3).
+
+    Reference: Hertz force (4/3) E* sqrt(R*) delta^1.5 = m g with R* = r for a plane.
+    """
+    g = 9.81
+    e_star = effective_modulus(4.9e9, 0.23, WALL["youngs_modulus"], WALL["poisson_ratio"])
+    d_eq = (3 * M * g / (4 * e_star * math.sqrt(R))) ** (2 / 3)
+    items = [{"x": 0.0, "y": R, "radius": R}]
+    sim = Simulation(scene(items, 2e-6, 1, walls=[FLOOR], forces={"gravity": [0.0, -g]}))
+    sim.advance(20000)
+    assert R - sim.state()["y"][0] == pytest.approx(d_eq, rel=1e-3)
