@@ -1,0 +1,164 @@
+"""The neighbour table: binning against brute force, history across re-binning, overflow,
+and the Coulomb bound in a loaded bed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import scene
+
+from taichi_dem import CapacityError, Simulation
+
+R = 0.005
+
+
+def _pairs_brute(x: np.ndarray, r: np.ndarray, skin: float, period: float | None) -> set:
+    """All pairs (i < j) with centre distance < r_i + r_j + skin, by an O(N^2) search."""
+    d = x[:, None, :] - x[None, :, :]
+    if period is not None:
+        d[..., 0] -= period * np.round(d[..., 0] / period)
+    dist = np.linalg.norm(d, axis=2)
+    cut = r[:, None] + r[None, :] + skin
+    i, j = np.nonzero(np.triu(dist < cut, 1))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+def _pairs_table(sim: Simulation) -> set:
+    cnt = sim.engine.nb_count.to_numpy()
+    jj = sim.engine.nb_j.to_numpy()
+    return {(i, int(jj[i, k])) for i in range(sim.n) for k in range(cnt[i])}
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_binning_matches_brute_force(periodic):
+    """The grid-binned neighbour table lists exactly the pairs that an O(N^2) search finds
+    within r_i + r_j + skin, for random polydisperse discs with radii spanning 10:1, at the
+    start and after the bed has moved and been re-binned many times.
+
+    Reference: brute-force pair search on the positions of the last table build (x_ref).
+    """
+    s = scene([], 1e-6, 1, forces={"gravity": [0.0, -9.81]})
+    s["particles"] = [{
+        "kind": "pour", "count": 300, "material": "glass",
+        "radius_distribution": {"distribution": "lognormal", "median": 0.003, "sigma": 0.8,
+                                "min": 0.001, "max": 0.01},
+        "region": [-0.1, 0.0, 0.1, 0.25],
+    }]
+    s["walls"] = [{"kind": "halfplane", "point": [0, 0], "normal": [0, 1], "material": "wall"}]
+    if periodic:
+        s["domain"] = {"xmin": -0.1, "xmax": 0.1, "periodic_x": True}
+    else:
+        s["vessel"] = {"xmin": -0.1, "xmax": 0.1, "material": "wall"}
+        s["walls"] = []
+    sim = Simulation(s)
+    r = sim.particles.radius
+    assert r.max() / r.min() == pytest.approx(10.0, rel=0.05)
+    period = 0.2 if periodic else None
+    for _ in range(3):
+        sim.advance(40000 if _ else 1)
+        xref = sim.engine.x_ref.to_numpy()
+        want = _pairs_brute(xref, r, sim.spec["skin"], period)
+        assert _pairs_table(sim) == want
+    assert sim.rebuilds > 3
+    # every actually overlapping pair is in the table
+    st = sim.state()
+    x = np.stack([st["x"], st["y"]], 1)
+    touching = _pairs_brute(x, r, 0.0, period)
+    assert touching and touching <= _pairs_table(sim)
+
+
+def _stack_scene(**extra) -> dict:
+    """Three spheres in a pyramid on a floor with friction: the upper one wedges the lower
+    two apart, so every contact carries a tangential force at rest."""
+    items = [
+        {"x": -R * 1.05, "y": R, "radius": R},
+        {"x": R * 1.05, "y": R, "radius": R},
+        {"x": 0.0, "y": R + 2 * R * np.sqrt(1 - 1.05**2 / 4) + 1e-5, "radius": R},
+    ]
+    floor = [{"kind": "halfplane", "point": [0, 0], "normal": [0, 1], "material": "wall"}]
+    return scene(items, 2e-6, 1, walls=floor, forces={"gravity": [0.0, -9.81]}, **extra)
+
+
+def test_history_survives_rebinning():
+    """A resting stack keeps its tangential elastic forces (Eq. 16 history) across a forced
+    re-sort of the grid: two identical runs, one re-binned every 50 steps, give the same e_s
+    at every contact to round-off.
+
+    Reference: the run without forced re-binning (same physics, table built once).
+    """
+    a = Simulation(_stack_scene())
+    b = Simulation(_stack_scene())
+    a.advance(40000)
+    b.advance(40000)
+    for _ in range(20):
+        a.advance(50)
+        b.force_rebuild()
+        b.advance(50)
+    assert b.rebuilds >= a.rebuilds + 20
+    ca, cb = a.contacts(), b.contacts()
+    key_a = {(int(i), int(j)): es for i, j, es in zip(ca["i"], ca["j"], ca["es"])}
+    key_b = {(int(i), int(j)): es for i, j, es in zip(cb["i"], cb["j"], cb["es"])}
+    assert set(key_a) == set(key_b) == {(0, 2), (1, 2)}
+    for k in key_a:
+        assert abs(key_a[k]) > 1e-4  # a real tangential force, N
+        assert key_b[k] == pytest.approx(key_a[k], rel=1e-9)
+    wa, wb = a.wall_contacts(), b.wall_contacts()
+    np.testing.assert_allclose(wb["es"], wa["es"], rtol=1e-9)
+
+
+def _cluster(n_side: int = 5) -> list[dict]:
+    """A dense hexagonal cluster of touching discs, squeezed by inward velocities."""
+    items = []
+    c = R * (n_side - 1)
+    for row in range(n_side):
+        for col in range(n_side):
+            x, y = 2 * R * col + R * (row % 2), R * np.sqrt(3) * row
+            items.append({"x": x, "y": y, "vx": -10 * (x - c), "vy": -10 * (y - c), "radius": R})
+    return items
+
+
+def test_table_overflow_grows_and_redoes_step():
+    """With one neighbour slot per particle, a dense cluster overflows the table; the host
+    grows it and redoes the step, so the run equals one with ample capacity, to round-off.
+
+    Reference: the same run with capacity 16 (never overflows).
+    """
+    tiny = Simulation(scene(_cluster(), 2e-6, 1, contact={"capacity": 1}))
+    ample = Simulation(scene(_cluster(), 2e-6, 1, contact={"capacity": 16}))
+    tiny.advance(400)
+    ample.advance(400)
+    assert tiny.growths >= 1 and tiny.capacity >= 3
+    assert ample.growths == 0
+    for k in ("x", "y", "vx", "vy", "omega"):
+        np.testing.assert_allclose(tiny.state()[k], ample.state()[k], rtol=1e-9, atol=1e-15)
+    assert tiny.diagnostics()["contacts"] == ample.diagnostics()["contacts"] > 0
+
+
+def test_table_overflow_beyond_max_capacity_stops_clearly():
+    """When the table would need more slots than contact.max_capacity the run stops with an
+    error naming the particle, the count and the key to raise."""
+    sim = Simulation(scene(_cluster(), 2e-6, 1, contact={"capacity": 1, "max_capacity": 2}))
+    with pytest.raises(CapacityError, match="contact.max_capacity = 2"):
+        sim.advance(10)
+
+
+def test_coulomb_bound_in_loaded_bed():
+    """|e_s| <= mu e_n at every contact (pairs and walls) of a bed poured under gravity, at
+    every sampled time (Eq. 19), and some contacts are at the bound (sliding happened).
+
+    Reference: the Coulomb slider condition of Eq. 19 with the pair's mu (Table 1 values).
+    """
+    s = scene([], 2.5e-6, 1, forces={"gravity": [0.0, -9.81]})
+    s["particles"] = [{"kind": "pour", "count": 60, "radii": [R, 2 * R], "fractions": [0.5, 0.5],
+                       "material": "glass", "region": [-0.05, 0.0, 0.05, 0.4]}]
+    s["vessel"] = {"xmin": -0.05, "xmax": 0.05, "material": "wall"}
+    sim = Simulation(s)
+    at_bound = 0
+    for _ in range(12):
+        sim.advance(10000)
+        for c in (sim.contacts(), sim.wall_contacts()):
+            ratio = np.abs(c["es"]) / (c["mu"] * c["en"])
+            assert np.all(ratio <= 1.0 + 1e-12)
+            at_bound += int(np.sum(ratio > 1 - 1e-9))
+    assert at_bound > 0
+    assert sim.diagnostics()["contacts"] > 60
