@@ -13,9 +13,10 @@ The potential in the gap (Eq. 34-37) is::
     phi(x, y) = sum_n phi_n cos(alpha_n x) (exp(alpha_n y) + B_n exp(-alpha_n y)) + p + q y,
     phi_n = a_n / (1 + B_n),  B_n = -exp(2 alpha_n h),  p = a_0,  q = (V_dev - p) / h.
 
-As printed, Eq. 34-36 overflow (``exp(2 alpha_n h) = exp(628)`` for ``n = 50`` with the
-paper's ``L = h = 200 um``).  Every function here uses the algebraically identical stable form
-of the n-th term::
+As printed, Eq. 34-36 overflow: with the paper's ``L = h = 200 um``,
+``exp(2 alpha_n h) = exp(2 pi n)`` is ``exp(314)`` for ``n = 50``, beyond float32 from
+``n = 15`` and beyond float64 from ``n = 113``.  Every function here uses the algebraically
+identical stable form of the n-th term::
 
     a_n cos(alpha_n x) S_n(y),
     S_n(y) = exp(-alpha_n y) (1 - exp(-2 alpha_n (h - y))) / (1 - exp(-2 alpha_n h))
@@ -431,9 +432,18 @@ def truncation_error(
     L, b = p.half_period_m, p.image_half_width_m
     xs = np.unique(np.concatenate([np.linspace(-L, L, n_x), [-b, b]]))
     ex, ey = field(xs, y, v_dev, p)
+    # E_ref - E_N is the tail n = N+1 .. n_ref of Eq. 38 (the k_n do not depend on N)
     p_ref = FieldParams(L, b, p.gap_m, p.v_charge_V, int(n_ref))
-    rx, ry = field(xs, y, v_dev, p_ref)
-    err = np.hypot(ex - rx, ey - ry)
+    alpha = fourier_coefficients(p_ref)[0][p.n_terms :]
+    k = _field_coefficients(p_ref)[p.n_terms :]
+    with np.errstate(under="ignore"):
+        e_n = np.exp(-alpha * y)
+        g_n = np.exp(-2.0 * alpha * (p.gap_m - y))
+        ax = np.outer(xs, alpha)
+        tail_x = np.sin(ax) @ (k * e_n * (1.0 - g_n))
+        tail_y = np.cos(ax) @ (k * e_n * (1.0 + g_n))
+    rx, ry = ex + tail_x, ey + tail_y
+    err = np.hypot(tail_x, tail_y)
     i = int(np.argmax(err))
     emax = float(np.max(np.hypot(rx, ry)))
     return TruncationError(

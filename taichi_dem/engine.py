@@ -106,7 +106,6 @@ class Engine:
         self.sorted_id = ti.field(ti.i32, n)
         # --- flags and reductions
         self.flags = ti.field(ti.i32, N_FLAGS)
-        self.disp2_max = ti.field(real, ())
         self.blowup_values = ti.field(real, 6)
         self.diag = ti.field(real, 4)  # contacts, max overlap ratio, pair contacts, wall contacts
         self.coord = ti.field(ti.i32, n)
@@ -383,7 +382,8 @@ class Engine:
         self.f[i] = ti.Vector([0.0, 0.0])
         self.tq[i] = 0.0
         dr = self.min_image(x - self.x_ref[i])
-        ti.atomic_max(self.disp2_max[None], dr.dot(dr))
+        if dr.dot(dr) > ti.static((0.5 * self.spec["skin"]) ** 2):
+            self.flags[FLAG_REBUILD] = 1  # plain store, no contended atomic per particle
         if ti.static(self.spec["guard"]):
             step_len = v.norm() * dt
             finite = self.is_finite(v[0]) and self.is_finite(v[1]) and self.is_finite(w)
@@ -405,11 +405,10 @@ class Engine:
     def run_fused(self, nsteps: ti.i32, step0: ti.i32) -> ti.i32:
         """Advance up to nsteps steps on one thread; returns the number of steps completed."""
         done = 0
-        half_skin2 = ti.static((0.5 * self.spec["skin"]) ** 2)
         ti.loop_config(serialize=True)
         for s in range(nsteps):
             if self.flags[FLAG_OVERFLOW] == 0 and self.flags[FLAG_BLOWUP] == 0:
-                if self.disp2_max[None] > half_skin2 or self.flags[FLAG_REBUILD] == 1:
+                if self.flags[FLAG_REBUILD] == 1:
                     for c in range(self.gnx * self.gny):
                         self.cell_count[c] = 0
                     for i in range(self.n):
@@ -419,7 +418,6 @@ class Engine:
                         self.bin_scatter(i)
                     for i in range(self.n):
                         self.build_list(i)
-                    self.disp2_max[None] = 0.0
                     self.flags[FLAG_REBUILD] = 0
                     self.flags[FLAG_REBUILDS] += 1
                 if self.flags[FLAG_OVERFLOW] == 0:
@@ -430,12 +428,6 @@ class Engine:
                     if self.flags[FLAG_BLOWUP] == 0:
                         done += 1
         return done
-
-    @ti.kernel
-    def _decide_rebuild(self):
-        half_skin2 = ti.static((0.5 * self.spec["skin"]) ** 2)
-        if self.disp2_max[None] > half_skin2:
-            self.flags[FLAG_REBUILD] = 1
 
     @ti.kernel
     def _rebuild_parallel(self):
@@ -450,7 +442,6 @@ class Engine:
         for i in range(self.n):
             self.build_list(i)
         for _ in range(1):
-            self.disp2_max[None] = 0.0
             self.flags[FLAG_REBUILD] = 0
             self.flags[FLAG_REBUILDS] += 1
 
@@ -465,7 +456,6 @@ class Engine:
         """Advance up to nsteps steps with parallel loops, one step per launch."""
         done = 0
         for s in range(nsteps):
-            self._decide_rebuild()
             if self.flags[FLAG_REBUILD] == 1:
                 self._rebuild_parallel()
                 if self.flags[FLAG_OVERFLOW] == 1:
@@ -490,7 +480,6 @@ class Engine:
         for i in range(self.n):
             self.fill_list(i)
         for _ in range(1):
-            self.disp2_max[None] = 0.0
             self.flags[FLAG_REBUILD] = 0
 
     @ti.kernel

@@ -166,7 +166,9 @@ class Simulation:
     """A scene loaded into Taichi fields, ready to step.
 
     scene: a :class:`SceneConfig`, a YAML path or a dict; overrides: ``key.path=value``
-    strings; arch: Taichi backend ('cpu', 'gpu', 'cuda', 'vulkan'); threads: CPU threads.
+    strings; arch: Taichi backend ('cpu', 'gpu', 'cuda', 'vulkan'); threads: CPU threads;
+    particles: ready-made :class:`ParticleArrays` replacing the scene's particle groups (for
+    scripts that build large sets with numpy).
     """
 
     def __init__(
@@ -175,6 +177,7 @@ class Simulation:
         overrides: list[str] | None = None,
         arch: str = "cpu",
         threads: int | None = None,
+        particles: ParticleArrays | None = None,
     ) -> None:
         if not isinstance(scene, SceneConfig):
             scene = load_scene(scene, overrides)
@@ -182,7 +185,7 @@ class Simulation:
             raise ValueError("overrides apply when loading; pass a path or dict")
         self.scene = scene
         sim = scene.simulation
-        self.particles = build_particles(scene)
+        self.particles = particles if particles is not None else build_particles(scene)
         _check_particles(scene, self.particles)
         self.tables = pair_tables(scene)
         self._check_friction()
@@ -198,7 +201,9 @@ class Simulation:
         self.threads = threads
         n = self.particles.n
         if sim.mode == "auto":
-            self.mode = "fused" if (self.arch in ("x64", "arm64") and n <= 4000) else "parallel"
+            # measured on the 2-vCPU CI machine: one fused thread beats two parallel threads
+            # up to 1e5 particles (benchmarks/bench.py); GPUs need the parallel layout
+            self.mode = "fused" if self.arch in ("x64", "arm64") and n <= 200_000 else "parallel"
         else:
             self.mode = sim.mode
         self.step_count = 0
