@@ -246,6 +246,11 @@ class ElectrostaticConfig:
     high_first: bool = field(
         default=True, metadata=_meta("each period starts with the v_high part")
     )
+    periods: int | None = field(
+        default=None,
+        metadata=_meta("run this many periods of the roll voltage (sets the end time)", "",
+                       _positive),
+    )
 
 
 @dataclass
@@ -276,6 +281,9 @@ class WallConfig:
 
     kind: Literal["halfplane", "segment"] = field(metadata=_meta("wall type"))
     material: str = field(metadata=_meta("material name of the wall"))
+    name: str | None = field(
+        default=None, metadata=_meta("label (the toner scene uses 'opc' and 'roll')")
+    )
     point: list[float] | None = field(
         default=None, metadata=_meta("halfplane: a point on its surface", "m")
     )
@@ -571,8 +579,12 @@ def _check_distribution(d: Distribution, path: str) -> None:
 
 def _validate(s: SceneConfig) -> None:
     sim = s.simulation
-    if sim.end_time is None and sim.steps is None:
-        raise SceneError("simulation.end_time", "missing; give simulation.end_time or .steps")
+    es0 = s.forces.electrostatic
+    if sim.end_time is None and sim.steps is None and (es0 is None or es0.periods is None):
+        raise SceneError(
+            "simulation.end_time",
+            "missing; give simulation.end_time, simulation.steps or forces.electrostatic.periods",
+        )
     if not s.materials:
         raise SceneError("materials", "at least one material is required")
     for key, mu in s.friction.items():
@@ -625,6 +637,24 @@ def _validate(s: SceneConfig) -> None:
         raise SceneError("domain.periodic_x", "needs domain.xmin < domain.xmax")
     if d.periodic_x and any(w.kind == "segment" or (w.normal and w.normal[0] != 0) for w in walls):
         raise SceneError("domain.periodic_x", "only horizontal half-plane walls are allowed")
+    es = s.forces.electrostatic
+    if es is not None:
+        if es.image_half_width >= es.half_period:
+            raise SceneError(
+                "forces.electrostatic.image_half_width",
+                f"got {es.image_half_width}; must be < half_period = {es.half_period}",
+            )
+        if d.periodic_x:
+            ratio = (d.xmax - d.xmin) / (2 * es.half_period)  # type: ignore[operator]
+            if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+                raise SceneError(
+                    "domain.xmax",
+                    f"the periodic width {d.xmax - d.xmin:g} m must be a whole number of field "  # type: ignore[operator]
+                    f"periods 2 L = {2 * es.half_period:g} m",
+                )
+        if es.periods is not None:
+            sim.end_time = es.periods / es.frequency
+            sim.steps = None
     if not s.particles:
         raise SceneError("particles", "at least one particle group is required")
     for i, g in enumerate(s.particles):

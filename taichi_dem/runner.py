@@ -133,6 +133,11 @@ def run_scene(
     frames_dir = out / "frames"
     if o.png:
         frames_dir.mkdir(exist_ok=True)
+    if s.forces.electrostatic is not None:
+        from .toner_plots import plot_potential, plot_waveform
+
+        plot_potential(sim.field_params, s.forces.electrostatic.v_low, out / "potential.png")
+        plot_waveform(sim.waveform, out / "waveform.png")
     total = s.simulation.n_steps
     sample_every = max(1, total // o.timeseries_samples)
     frame_every = max(1, total // o.frames)

@@ -1,0 +1,129 @@
+"""The toner development scene on the engine: charged flight, one period of development,
+float32 against float64, and the CLI outputs."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taichi_dem import Simulation, load_scene
+from taichi_dem.cli import main
+from taichi_dem.toner import development_summary
+
+TONER = Path(__file__).resolve().parent.parent / "configs" / "toner.yaml"
+
+
+def test_charged_particle_in_uniform_field():
+    """A single charged toner in the uniform part of the field alone (V_ch = 0, constant roll
+    voltage V) follows y = y0 + q E t^2 / (2 m) with E = -V/h, until it meets the OPC at
+    t = sqrt(2 (y0 - r) m / (q |E|)).
+
+    Reference: constant-acceleration kinematics; symplectic Euler adds a dt a t/2 offset,
+    below 1e-3 here.
+    """
+    r, h, v = 4e-6, 200e-6, 1200.0
+    over = [
+        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
+        "[{x: 0.0, y: 1.9e-4, radius: 4.0e-6}]}]",
+        "forces.electrostatic.v_charge=0.0",
+        f"forces.electrostatic.v_high={v}",
+        f"forces.electrostatic.v_low={v}",
+        "forces.electrostatic.periods=null",
+        "simulation.steps=1",
+    ]
+    sim = Simulation(TONER, overrides=over)
+    a = 0.02 * v / h  # q E / m, m/s^2, towards the OPC
+    y0 = 1.9e-4
+    k = 3000
+    sim.advance(k)
+    t = sim.time
+    assert sim.state()["y"][0] == pytest.approx(y0 - 0.5 * a * t * t, rel=1e-3)
+    t_land = math.sqrt(2 * (y0 - r) / a)
+    sim.advance(int(1.2 * t_land / sim.scene.simulation.dt) - k)
+    t_first, _ = sim.first_wall_contact()
+    assert t_first[0, 0] == pytest.approx(t_land, rel=2e-3)
+    assert sim.state()["y"][0] < r  # resting on (pressed into) the OPC
+
+
+@pytest.fixture(scope="module")
+def one_period() -> dict:
+    """The default toner scene run for one full period (500 us, 50,000 steps)."""
+    sim = Simulation(TONER)
+    sim.advance(sim.scene.simulation.n_steps)
+    assert sim.step_count == 50000
+    out = development_summary(sim)
+    out["x"] = sim.state()["x"]
+    out["landing"] = sim.first_wall_contact()
+    return out
+
+
+def test_one_period_develops_the_image_area(one_period):
+    """After one period of the Fig. 8 waveform (+1200 V first, then -300 V) toner lies on the
+    OPC inside the image area, no toner is fog or still in flight, and none went through a
+    wall (Fig. 11).
+
+    Reference: the image area at 0 V is a potential well for positive toner (Fig. 10), while
+    over the 500 V OPC the -300 V roll pulls toner back.
+    """
+    d = one_period
+    assert d["image_area"]["count"] >= 10
+    assert d["lost"]["count"] == 0
+    assert d["fog"]["count"] == 0
+    assert d["in_flight"]["count"] == 0
+    assert d["image_area"]["count"] + d["on_roll"]["count"] == 45
+
+
+def test_float32_matches_float64_landings(one_period):
+    """float32 and float64 runs of the toner scene give the same first-landing x of every
+    toner within 0.1 um and the same developed count.
+
+    Reference: the float64 run (one_period fixture). The stated tolerance is 0.1 um =
+    1/40 of a toner radius; float32 resolves 400 um to 3e-11 m, so differences come from
+    rounding in the contacts during the crossing, not from positions.
+    """
+    from taichi_dem.runtime import init_taichi
+
+    sim = Simulation(TONER, overrides=["simulation.precision=float32"])
+    sim.advance(sim.scene.simulation.n_steps)
+    d32 = development_summary(sim)
+    t32, x32 = sim.first_wall_contact()
+    init_taichi("cpu", "float64")
+    t64, x64 = one_period["landing"]
+    assert d32["image_area"]["count"] == one_period["image_area"]["count"]
+    landed = t64[:, 0] >= 0
+    assert np.array_equal(landed, t32[:, 0] >= 0)
+    assert np.abs(x32[landed, 0] - x64[landed, 0]).max() < 1e-7
+    assert np.abs(t32[landed, 0] - t64[landed, 0]).max() < 1e-7  # s
+
+
+def test_toner_cli_writes_every_output(tmp_path):
+    """The toner scene, shortened with --set, runs from the CLI and writes frames, video,
+    potential.png, waveform.png, state, time series and a summary with the development
+    result."""
+    out = tmp_path / "tn"
+    rc = main([str(TONER), "--set", "forces.electrostatic.periods=null", "--set",
+               "simulation.end_time=2e-5", "--set", "output.frames=3", "--out", str(out),
+               "--quiet"])
+    assert rc == 0
+    for f in ("toner.mp4", "potential.png", "waveform.png", "state_final.npz",
+              "timeseries.csv", "summary.json"):
+        assert (out / f).stat().st_size > 0, f
+    assert len(list((out / "frames").glob("*.png"))) == 4
+    summary = json.loads((out / "summary.json").read_text())
+    dev = summary["development"]
+    for k in ("image_area", "fog", "in_flight", "on_roll", "lost", "first_landing"):
+        assert k in dev
+    assert dev["in_flight"]["count"] + dev["on_roll"]["count"] == 45
+
+
+def test_periodic_width_must_be_whole_field_periods():
+    """A periodic region that is not a whole number of field periods 2L is refused, naming
+    the key and the period."""
+    from taichi_dem import SceneError
+
+    with pytest.raises(SceneError, match="domain.xmax: .*whole number of field periods"):
+        load_scene(TONER, ["domain.xmax=3.0e-4"])
