@@ -23,12 +23,19 @@ def bed_scene(width: float, precision: str, dt: float = 2.5e-6) -> dict:
         "friction": {"particle/particle": 0.25, "particle/wall": 0.17},
         "vessel": {"xmin": 0.0, "xmax": width, "material": "wall"},
         "forces": {"gravity": [0.0, -9.81]},
-        "particles": [{"kind": "list", "material": "particle", "items": [
-            {"x": width / 2, "y": 1.0, "radius": R_LARGE}]}],  # replaced by bed_particles
+        "particles": [
+            {
+                "kind": "list",
+                "material": "particle",
+                "items": [{"x": width / 2, "y": 1.0, "radius": R_LARGE}],
+            }
+        ],  # replaced by bed_particles
     }
 
 
-def bed_particles(n: int, seed: int = 0, small_fraction: float = 0.3) -> tuple[ParticleArrays, float]:
+def bed_particles(
+    n: int, seed: int = 0, small_fraction: float = 0.3
+) -> tuple[ParticleArrays, float]:
     """n particles on a hexagonal lattice of pitch 2 R_LARGE (touching), aspect ~ 2:1 wide.
 
     A fraction of the sites holds a small particle, which drops into its site's hollow as the
@@ -47,5 +54,6 @@ def bed_particles(n: int, seed: int = 0, small_fraction: float = 0.3) -> tuple[P
     width = pitch * (nx + 0.5) + R_LARGE
     z = np.zeros(n)
     qm = np.zeros(n)
-    return ParticleArrays(x, y, z.copy(), z.copy(), z.copy(), r, np.zeros(n, np.int32), qm,
-                          np.zeros(n, np.int32)), width
+    return ParticleArrays(
+        x, y, z.copy(), z.copy(), z.copy(), r, np.zeros(n, np.int32), qm, np.zeros(n, np.int32)
+    ), width

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from .config import SceneError, load_scene, schema_markdown
 
@@ -15,16 +16,26 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run a taichi_dem scene and write frames, video, state and summary.",
     )
     p.add_argument("scene", nargs="?", help="scene YAML file (e.g. configs/toner.yaml)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a scene value, e.g. --set simulation.dt=1e-6 (repeatable)")
-    p.add_argument("--arch", default="cpu",
-                   help="Taichi backend: cpu (default), gpu, cuda, vulkan, metal")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scene value, e.g. --set simulation.dt=1e-6 (repeatable)",
+    )
+    p.add_argument(
+        "--arch", default="cpu", help="Taichi backend: cpu (default), gpu, cuda, vulkan, metal"
+    )
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all)")
     p.add_argument("--out", default=None, help="output folder (default renders/<scene>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--gui", action="store_true", help="show the run live in a Taichi window")
-    p.add_argument("--check", action="store_true",
-                   help="validate the scene, print its stability limit and exit")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the scene, print its stability limit and exit",
+    )
     p.add_argument("--schema", action="store_true", help="print the scene key reference")
     return p
 
@@ -67,8 +78,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 3
     if not args.quiet:
-        keep = {k: summary[k] for k in ("steps", "simulated_time_s", "wall_time_s",
-                                          "particle_steps_per_s") if k in summary}
+        keep: dict[str, Any] = {
+            k: summary[k]
+            for k in ("steps", "simulated_time_s", "wall_time_s", "particle_steps_per_s")
+            if k in summary
+        }
         for k in ("bed_height_m", "packing_fraction", "mean_coordination", "development"):
             if k in summary:
                 keep[k] = summary[k]

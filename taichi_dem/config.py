@@ -12,9 +12,9 @@ be valid.
 from __future__ import annotations
 
 import copy
-import re
 import dataclasses
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -171,9 +171,7 @@ class ContactConfig:
     )
     restitution: float | None = field(
         default=None,
-        metadata=_meta(
-            "coefficient of restitution e (for damping: restitution)", "", _restitution
-        ),
+        metadata=_meta("coefficient of restitution e (for damping: restitution)", "", _restitution),
     )
     rotation: bool = field(default=True, metadata=_meta("integrate particle rotation"))
     max_overlap_ratio: float = field(
@@ -248,8 +246,9 @@ class ElectrostaticConfig:
     )
     periods: int | None = field(
         default=None,
-        metadata=_meta("run this many periods of the roll voltage (sets the end time)", "",
-                       _positive),
+        metadata=_meta(
+            "run this many periods of the roll voltage (sets the end time)", "", _positive
+        ),
     )
 
 
@@ -312,9 +311,7 @@ class DomainConfig:
     xmax: float | None = field(default=None, metadata=_meta("right edge", "m"))
     ymin: float | None = field(default=None, metadata=_meta("bottom edge", "m"))
     ymax: float | None = field(default=None, metadata=_meta("top edge", "m"))
-    periodic_x: bool = field(
-        default=False, metadata=_meta("periodic in x with period xmax - xmin")
-    )
+    periodic_x: bool = field(default=False, metadata=_meta("periodic in x with period xmax - xmin"))
 
 
 @dataclass
@@ -378,14 +375,14 @@ class ParticleGroup:
     )
     items: list[dict[str, Any]] | None = field(
         default=None,
-        metadata=_meta(
-            "list: rows {x, y, radius, vx, vy, omega, material, charge} (SI units)"
-        ),
+        metadata=_meta("list: rows {x, y, radius, vx, vy, omega, material, charge} (SI units)"),
     )
     file: str | None = field(
         default=None,
-        metadata=_meta("csv: path (relative to the scene file) with a header row of the same "
-                       "columns as list items"),
+        metadata=_meta(
+            "csv: path (relative to the scene file) with a header row of the same "
+            "columns as list items"
+        ),
     )
 
 
@@ -425,9 +422,7 @@ class SceneConfig:
     name: str = field(default="scene", metadata=_meta("scene name (default output folder)"))
     walls: list[WallConfig] = field(default_factory=list, metadata=_meta("straight walls"))
     vessel: VesselConfig | None = field(default=None, metadata=_meta("vessel shorthand"))
-    domain: DomainConfig = field(
-        default_factory=DomainConfig, metadata=_meta("simulation box")
-    )
+    domain: DomainConfig = field(default_factory=DomainConfig, metadata=_meta("simulation box"))
     contact: ContactConfig = field(default_factory=ContactConfig, metadata=_meta("contact law"))
     forces: ForcesConfig = field(default_factory=ForcesConfig, metadata=_meta("body forces"))
     output: OutputConfig = field(default_factory=OutputConfig, metadata=_meta("outputs"))
@@ -483,7 +478,9 @@ def _convert(value: Any, tp: Any, path: str) -> Any:
     if origin is Literal:
         choices = typing.get_args(tp)
         if value not in choices:
-            raise SceneError(path, f"got {value!r}; valid values are {', '.join(map(repr, choices))}")
+            raise SceneError(
+                path, f"got {value!r}; valid values are {', '.join(map(repr, choices))}"
+            )
         return value
     if origin is list:
         if not isinstance(value, list):
@@ -794,7 +791,11 @@ def schema_markdown() -> str:
                 f"| `{f.name}` | {_type_name(tp)} | {f.metadata.get('unit', '')} | {default} | "
                 f"{f.metadata.get('doc', '')} |"
             )
-            for a in [tp, *typing.get_args(tp), *sum((typing.get_args(x) for x in typing.get_args(tp)), ())]:
+            for a in [
+                tp,
+                *typing.get_args(tp),
+                *sum((typing.get_args(x) for x in typing.get_args(tp)), ()),
+            ]:
                 if dataclasses.is_dataclass(a):
                     nested.append((a, f"{prefix}.{f.name}" if prefix else f.name))
         lines.append("")

@@ -5,7 +5,6 @@ linear), the dashpot, and the incremental spring-dashpot-slider update shared by
 pairs and wall contacts. Only the chosen branches are compiled (``ti.static``).
 """
 
-
 from types import SimpleNamespace
 
 import taichi as ti

@@ -571,9 +571,9 @@ def _build_points_kernel(p: FieldParams, method: str) -> Callable[..., None]:
 
     @ti.kernel
     def evaluate(
-        xs: ti.types.ndarray(ndim=1),
-        ys: ti.types.ndarray(ndim=1),
-        out: ti.types.ndarray(ndim=2),
+        xs: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
+        ys: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
+        out: ti.types.ndarray(ndim=2),  # type: ignore[valid-type]
         v_dev: float,
     ):
         for i in range(xs.shape[0]):

@@ -21,7 +21,6 @@ kernel on one thread (small scenes, where a launch costs more than a step), ``pa
 launches one kernel per step whose loops run on all threads (large scenes).
 """
 
-
 import math
 
 import numpy as np
@@ -499,9 +498,7 @@ class Engine:
                     ti.atomic_add(self.coord[j], 1)
                     ti.atomic_add(self.diag[0], 1.0)
                     ti.atomic_add(self.diag[2], 1.0)
-                    ti.atomic_max(
-                        self.diag[1], delta / ti.min(self.radius[i], self.radius[j])
-                    )
+                    ti.atomic_max(self.diag[1], delta / ti.min(self.radius[i], self.radius[j]))
             for k in range(self.nw):
                 if self.wall_en[i, k] > 0.0:
                     ti.atomic_add(self.coord[i], 1)

@@ -36,8 +36,10 @@ class ParticleArrays:
 
 def _draw(d: Distribution, n: int, rng: np.random.Generator) -> np.ndarray:
     if d.distribution == "normal":
+        assert d.mean is not None and d.std is not None
         vals = rng.normal(d.mean, d.std, n)
     else:
+        assert d.median is not None and d.sigma is not None
         vals = rng.lognormal(math.log(d.median), d.sigma, n)
     lo = -np.inf if d.min is None else d.min
     hi = np.inf if d.max is None else d.max
@@ -235,5 +237,8 @@ def build_particles(scene: SceneConfig) -> ParticleArrays:
     rng = np.random.default_rng(scene.simulation.seed)
     parts = [_group(scene, gi, rng) for gi in range(len(scene.particles))]
     return ParticleArrays(
-        *[np.concatenate([getattr(p, f) for p in parts]) for f in ParticleArrays.__dataclass_fields__]
+        *[
+            np.concatenate([getattr(p, f) for p in parts])
+            for f in ParticleArrays.__dataclass_fields__
+        ]
     )

@@ -227,7 +227,7 @@ class FrameRenderer:
         self._off_x = off_x
         self._off_y = off_y
         self._palette = np.asarray(view.palette, dtype=np.int64).reshape(-1, 3)
-        self._palette_t = [tuple(int(v) for v in c) for c in self._palette]
+        self._palette_t: list[RGB] = [(int(c[0]), int(c[1]), int(c[2])) for c in self._palette]
         self._outline_t = [_darker(c) for c in self._palette_t]
         self._ink = _ink_for(view.background)
         ss = self._ss
@@ -439,7 +439,7 @@ class FrameRenderer:
             below = yc > 0.5 * h  # a band in the lower half gets its label below it
             ty = yc + 4.0 if below else yc - 6.0 - sfs
             ty = float(np.clip(ty, 0.0, max(h - sfs - 3.0, 0.0)))
-            text((tx, ty), b.label, small, _darker(tuple(b.color), 0.8))
+            text((tx, ty), b.label, small, _darker((b.color[0], b.color[1], b.color[2]), 0.8))
 
         if bar is not None:
             value, vmin, vmax, label = float(bar[0]), float(bar[1]), float(bar[2]), str(bar[3])
@@ -466,7 +466,7 @@ class FrameRenderer:
                 d.rectangle((gx0, ya, gx1, yb), fill=col)
             d.rectangle((gx0, gy0, gx1, gy1), outline=ink, width=1)
             if vmin < 0.0 < vmax:
-                y0 = round(vy(0.0))
+                y0 = float(round(vy(0.0)))
                 d.line((gx0 - 3, y0, gx1 + 3, y0), fill=ink, width=1)
             text((gx1 + 4.0, gy0 - 0.5 * sfs - 1), t_hi, small)
             text((gx1 + 4.0, gy1 - 0.5 * sfs - 1), t_lo, small)

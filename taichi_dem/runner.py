@@ -58,10 +58,11 @@ def scene_view(sim: Simulation, width: int) -> SceneView:
     """The drawing box, walls and marks of a scene."""
     s = sim.scene
     xlo, xhi, ylo, yhi = sim.box
-    walls = []
+    walls: list[tuple[tuple[float, float], tuple[float, float]]] = []
     for w in s.all_walls():
         if w.kind == "segment":
-            walls.append((tuple(w.p0), tuple(w.p1)))  # type: ignore[arg-type]
+            assert w.p0 is not None and w.p1 is not None
+            walls.append(((w.p0[0], w.p0[1]), (w.p1[0], w.p1[1])))
         else:
             px, py = w.point  # type: ignore[misc]
             nx, ny = w.normal  # type: ignore[misc]
@@ -93,8 +94,10 @@ def size_classes(radius: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]
     uniq = np.unique(radius)
     if uniq.size <= 6:
         idx = np.searchsorted(uniq, radius)
-        legend = [(k, f"r = {r * 1e6:.3g} um" if r < 1e-3 else f"r = {r * 1e3:.3g} mm")
-                  for k, r in enumerate(uniq)]
+        legend = [
+            (k, f"r = {r * 1e6:.3g} um" if r < 1e-3 else f"r = {r * 1e3:.3g} mm")
+            for k, r in enumerate(uniq)
+        ]
         return idx, legend
     edges = np.quantile(radius, [0.25, 0.5, 0.75])
     idx = np.searchsorted(edges, radius)
@@ -174,8 +177,15 @@ def run_scene(
         nonlocal max_overlap
         d = sim.diagnostics()
         max_overlap = max(max_overlap, d["max_overlap_ratio"])
-        ts.writerow([f"{sim.time:.9g}", sim.step_count, f"{sim.kinetic_energy():.9g}",
-                     d["contacts"], f"{d['max_overlap_ratio']:.6g}"])
+        ts.writerow(
+            [
+                f"{sim.time:.9g}",
+                sim.step_count,
+                f"{sim.kinetic_energy():.9g}",
+                d["contacts"],
+                f"{d['max_overlap_ratio']:.6g}",
+            ]
+        )
         ts_file.flush()
 
     def frame() -> None:
@@ -192,7 +202,9 @@ def run_scene(
         img = renderer.render(st["x"], st["y"], st["radius"], colour, lines, bar, legend)
         # encoding runs on a writer thread, overlapping the next chunk of steps
         if o.png:
-            pending.append(writer.submit(save_png, img, frames_dir / f"frame_{frame_no:05d}.png", 1))
+            pending.append(
+                writer.submit(save_png, img, frames_dir / f"frame_{frame_no:05d}.png", 1)
+            )
         if video is not None:
             pending.append(writer.submit(video.append, img))
         if live is not None:
@@ -311,8 +323,11 @@ class _LiveView:
         self.gui = None
         self.view = view
         if not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
-            print("--gui: no display found (DISPLAY is not set); running headless, frames are "
-                  "still written to the output folder", file=sys.stderr)
+            print(
+                "--gui: no display found (DISPLAY is not set); running headless, frames are "
+                "still written to the output folder",
+                file=sys.stderr,
+            )
             return
         try:
             import taichi as ti
@@ -333,11 +348,17 @@ class _LiveView:
         sy = 1.0 / (v.ymax_m - v.ymin_m)
         pos = np.stack([(st["x"] - v.xmin_m) * sx, (st["y"] - v.ymin_m) * sy], 1)
         palette = np.array([(r << 16) + (g << 8) + b for r, g, b in v.palette])
-        self.gui.circles(pos, radius=np.maximum(st["radius"] * sx * self.res[0], 1.0),
-                         color=palette[colour % len(palette)])
-        for (a, b) in v.walls:
-            self.gui.line(((a[0] - v.xmin_m) * sx, (a[1] - v.ymin_m) * sy),
-                          ((b[0] - v.xmin_m) * sx, (b[1] - v.ymin_m) * sy), color=0x222222)
+        self.gui.circles(
+            pos,
+            radius=np.maximum(st["radius"] * sx * self.res[0], 1.0),
+            color=palette[colour % len(palette)],
+        )
+        for a, b in v.walls:
+            self.gui.line(
+                ((a[0] - v.xmin_m) * sx, (a[1] - v.ymin_m) * sy),
+                ((b[0] - v.xmin_m) * sx, (b[1] - v.ymin_m) * sy),
+                color=0x222222,
+            )
         self.gui.show()
 
     def close(self) -> None:

@@ -103,6 +103,50 @@ def stability_limit(scene: SceneConfig, p: ParticleArrays, tables: PairTables) -
     return best
 
 
+def _close_pairs(
+    pos: np.ndarray, r: np.ndarray, period: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All pairs within 2 r_max on a hashed grid (vectorised numpy): i, j, surface gap (m)."""
+    cell = 2.0 * float(r.max())
+    nxp = None
+    if period is not None:
+        nxp = max(1, int(period // cell))
+        cell = max(cell, period / nxp)
+    c = np.floor(pos / cell).astype(np.int64)
+    if nxp is not None:
+        c[:, 0] %= nxp
+    big = np.int64(1 << 31)
+    key = c[:, 0] * big + c[:, 1]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    out_i, out_j = [], []
+    n = len(r)
+    for dx, dy in ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1)):
+        cx = c[:, 0] + dx
+        if nxp is not None:
+            if nxp < 3 and dx != 0:
+                continue  # fewer than three columns: (0, 0) and the wrap below cover them
+            cx %= nxp
+        tk = cx * big + c[:, 1] + dy
+        lo = np.searchsorted(ks, tk, "left")
+        cnt = np.searchsorted(ks, tk, "right") - lo
+        ii = np.repeat(np.arange(n), cnt)
+        start = np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)
+        jj = order[start + np.arange(ii.size)]
+        keep = ii < jj if (dx, dy) == (0, 0) else ii != jj
+        out_i.append(ii[keep])
+        out_j.append(jj[keep])
+    i = np.concatenate(out_i)
+    j = np.concatenate(out_j)
+    if nxp is not None and nxp < 3:  # tiny periodic box: check every pair directly
+        i, j = np.triu_indices(n, 1)
+    d = pos[j] - pos[i]
+    if period is not None:
+        d[:, 0] -= period * np.round(d[:, 0] / period)
+    gap = np.hypot(d[:, 0], d[:, 1]) - r[i] - r[j]
+    return i, j, gap
+
+
 def _check_particles(scene: SceneConfig, p: ParticleArrays) -> None:
     """Refuse overlapping particles and particles outside or overlapping the walls."""
     n = p.n
@@ -111,53 +155,35 @@ def _check_particles(scene: SceneConfig, p: ParticleArrays) -> None:
     if scene.domain.periodic_x:
         period = scene.domain.xmax - scene.domain.xmin  # type: ignore[operator]
     if n > 1:
-        cell = 2.0 * p.radius.max()
-        keys = np.floor(pos / cell).astype(np.int64)
-        order = np.lexsort((keys[:, 1], keys[:, 0]))
-        buckets: dict[tuple[int, int], list[int]] = {}
-        for i in order:
-            buckets.setdefault((int(keys[i, 0]), int(keys[i, 1])), []).append(int(i))
-        nxp = None if period is None else max(1, int(round(period / cell)))
-        for (kx, ky), members in buckets.items():
-            for dx in (-1, 0, 1):
-                for dy in (-1, 0, 1):
-                    ox = kx + dx
-                    cand = buckets.get((ox, ky + dy), [])
-                    if nxp is not None and not cand:
-                        cand = buckets.get((ox % nxp, ky + dy), [])
-                    for i in members:
-                        for j in cand:
-                            if j <= i:
-                                continue
-                            d = pos[j] - pos[i]
-                            if period is not None:
-                                d[0] -= period * round(d[0] / period)
-                            gap = math.hypot(*d) - p.radius[i] - p.radius[j]
-                            if gap < -1e-6 * (p.radius[i] + p.radius[j]):
-                                raise SceneError(
-                                    "particles",
-                                    f"particles {i} and {j} overlap by {-gap:.3g} m at the "
-                                    f"start (centres {tuple(pos[i])} and {tuple(pos[j])}, radii "
-                                    f"{p.radius[i]:g} and {p.radius[j]:g}); separate them",
-                                )
+        i, j, gap = _close_pairs(pos, p.radius, period)
+        bad = np.nonzero(gap < -1e-6 * (p.radius[i] + p.radius[j]))[0]
+        if bad.size:
+            k = bad[np.argmin(gap[bad])]
+            a, b = int(min(i[k], j[k])), int(max(i[k], j[k]))
+            raise SceneError(
+                "particles",
+                f"particles {a} and {b} overlap by {-gap[k]:.3g} m at the start (centres "
+                f"{tuple(pos[a])} and {tuple(pos[b])}, radii {p.radius[a]:g} and "
+                f"{p.radius[b]:g}); separate them",
+            )
     for k, w in enumerate(scene.all_walls()):
         if w.kind == "halfplane":
             nrm = np.asarray(w.normal, float)
             nrm = nrm / np.linalg.norm(nrm)
             dist = (pos - np.asarray(w.point, float)) @ nrm - p.radius
         else:
-            a, b = np.asarray(w.p0, float), np.asarray(w.p1, float)
-            ab = b - a
-            s = np.clip((pos - a) @ ab / (ab @ ab), 0.0, 1.0)
-            dist = np.linalg.norm(a + s[:, None] * ab - pos, axis=1) - p.radius
+            e0, e1 = np.asarray(w.p0, float), np.asarray(w.p1, float)
+            ab = e1 - e0
+            s = np.clip((pos - e0) @ ab / (ab @ ab), 0.0, 1.0)
+            dist = np.linalg.norm(e0 + s[:, None] * ab - pos, axis=1) - p.radius
         bad = np.nonzero(dist < -1e-6 * p.radius)[0]
         if bad.size:
-            i = int(bad[0])
+            q = int(bad[0])
             where = f"walls.{k}" if k < len(scene.walls) else "vessel"
             raise SceneError(
                 "particles",
-                f"particle {i} at ({p.x[i]:g}, {p.y[i]:g}) with radius {p.radius[i]:g} m is "
-                f"outside or inside the wall {where} ({w.kind}) by {-dist[i]:.3g} m; move it "
+                f"particle {q} at ({p.x[q]:g}, {p.y[q]:g}) with radius {p.radius[q]:g} m is "
+                f"outside or inside the wall {where} ({w.kind}) by {-dist[q]:.3g} m; move it "
                 f"to the free side",
             )
 
@@ -269,9 +295,7 @@ class Simulation:
         ylo = d.ymin if d.ymin is not None else min(ys)
         yhi = d.ymax if d.ymax is not None else max(ys)
         self.box = (xlo, xhi, ylo, yhi)
-        nx, ny, cell, x0, y0 = eng.grid_layout(
-            xlo, xhi, ylo, yhi, 2.0 * rmax + skin, d.periodic_x
-        )
+        nx, ny, cell, x0, y0 = eng.grid_layout(xlo, xhi, ylo, yhi, 2.0 * rmax + skin, d.periodic_x)
         drag = s.forces.drag
         return {
             "n": p.n,
@@ -371,7 +395,9 @@ class Simulation:
             if flags[eng.FLAG_BLOWUP]:
                 self._blowup(flags)
             if flags[eng.FLAG_OVERFLOW]:
-                self._grow(int(flags[eng.FLAG_OVERFLOW_COUNT]), int(flags[eng.FLAG_OVERFLOW_PARTICLE]))
+                self._grow(
+                    int(flags[eng.FLAG_OVERFLOW_COUNT]), int(flags[eng.FLAG_OVERFLOW_PARTICLE])
+                )
 
     def _blowup(self, flags: np.ndarray) -> None:
         e = self.engine
@@ -408,14 +434,36 @@ class Simulation:
         cap_old = self.capacity
         keep = {
             k: getattr(old, k).to_numpy()
-            for k in ("x", "v", "w", "x_ref", "wall_en", "wall_es", "wall_first_t",
-                      "wall_first_x", "old_count", "old_j", "old_en", "old_es", "flags")
+            for k in (
+                "x",
+                "v",
+                "w",
+                "x_ref",
+                "wall_en",
+                "wall_es",
+                "wall_first_t",
+                "wall_first_x",
+                "old_count",
+                "old_j",
+                "old_en",
+                "old_es",
+                "flags",
+            )
         }
         self._build_engine(new_cap)
         self._upload_initial()
         e = self.engine
-        for k in ("x", "v", "w", "x_ref", "wall_en", "wall_es", "wall_first_t", "wall_first_x",
-                  "old_count"):
+        for k in (
+            "x",
+            "v",
+            "w",
+            "x_ref",
+            "wall_en",
+            "wall_es",
+            "wall_first_t",
+            "wall_first_x",
+            "old_count",
+        ):
             getattr(e, k).from_numpy(keep[k])
         for k in ("old_j", "old_en", "old_es"):
             arr = np.zeros((self.n, new_cap), dtype=keep[k].dtype)

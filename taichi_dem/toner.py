@@ -22,8 +22,14 @@ def _wall_index(sim: Simulation, name: str, lowest: bool) -> int | None:
     for k, w in enumerate(walls):
         if w.name == name:
             return k
-    horiz = [(w.point[1], k) for k, w in enumerate(walls)
-             if w.kind == "halfplane" and w.normal is not None and w.normal[0] == 0]
+    horiz = [
+        (w.point[1], k)
+        for k, w in enumerate(walls)
+        if w.kind == "halfplane"
+        and w.point is not None
+        and w.normal is not None
+        and w.normal[0] == 0
+    ]
     if not horiz:
         return None
     return min(horiz)[1] if lowest else max(horiz)[1]
@@ -63,7 +69,7 @@ def development_summary(sim: Simulation) -> dict[str, Any]:
     on_opc, on_roll = group(k_opc), group(k_roll)
     lost = np.zeros(n, dtype=bool)
     for w in walls:
-        if w.kind == "halfplane":
+        if w.kind == "halfplane" and w.point is not None and w.normal is not None:
             side = (st["x"] - w.point[0]) * w.normal[0] + (st["y"] - w.point[1]) * w.normal[1]
             lost |= side < 0
     two_l = 2.0 * es.half_period
@@ -89,8 +95,12 @@ def development_summary(sim: Simulation) -> dict[str, Any]:
         t_first, x_first = sim.first_wall_contact()
         tl, xl = t_first[:, k_opc], x_first[:, k_opc]
         out["first_landing"] = [
-            {"id": i, "radius_m": float(st["radius"][i]), "time_s": float(tl[i]) if tl[i] >= 0
-             else None, "x_m": float(xl[i]) if tl[i] >= 0 else None}
+            {
+                "id": i,
+                "radius_m": float(st["radius"][i]),
+                "time_s": float(tl[i]) if tl[i] >= 0 else None,
+                "x_m": float(xl[i]) if tl[i] >= 0 else None,
+            }
             for i in range(n)
         ]
         landed = tl >= 0

@@ -59,7 +59,8 @@ def plot_potential(
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     cs = ax.contourf(X * _UM, Y * _UM, phi, levels=levels, cmap="jet")
-    ax.contour(X * _UM, Y * _UM, phi, levels=cs.levels[::4], colors="k", linewidths=0.4)
+    lv = list(cs.levels)[::4]
+    ax.contour(X * _UM, Y * _UM, phi, levels=lv, colors="k", linewidths=0.4)
     cbar = fig.colorbar(cs, ax=ax)
     cbar.set_label(r"potential $\phi$ [V]")
     if show_field_lines:

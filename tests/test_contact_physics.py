@@ -68,7 +68,9 @@ def test_free_flight_matches_symplectic_euler():
     sim.advance(k)
     st = sim.state()
     assert st["vy"][0] == pytest.approx(2.0 + k * g * dt, rel=1e-12)
-    assert st["y"][0] == pytest.approx(10.0 + k * 2.0 * dt + g * dt * dt * k * (k + 1) / 2, rel=1e-12)
+    assert st["y"][0] == pytest.approx(
+        10.0 + k * 2.0 * dt + g * dt * dt * k * (k + 1) / 2, rel=1e-12
+    )
     assert st["x"][0] == pytest.approx(0.3 * k * dt, rel=1e-12)
 
 
@@ -80,8 +82,12 @@ def test_linear_impact_contact_time_and_restitution():
     k, v = 1e6, 0.5
     t_c = math.pi * math.sqrt(0.5 * M / k)
     dt = t_c / 200
-    sim = two_body(v, dt, 10**6, contact={"normal": "linear", "linear_stiffness": k,
-                                           "damping": "none", "tangential": False})
+    sim = two_body(
+        v,
+        dt,
+        10**6,
+        contact={"normal": "linear", "linear_stiffness": k, "damping": "none", "tangential": False},
+    )
     ov, vr = impact_history(sim, 1000)
     assert contact_duration(ov, dt) == pytest.approx(t_c, rel=0.01)
     assert -vr[-1] / (2 * v) == pytest.approx(1.0, abs=1e-3)
@@ -164,15 +170,24 @@ def _gas(n: int, seed: int, walls: bool) -> dict:
     for k in range(n):
         i, j = divmod(k, side)
         r = R * rng.uniform(0.6, 1.0)
-        items.append({"x": 2.5 * R * i, "y": 2.5 * R * j, "vx": rng.normal(0, 1.0),
-                      "vy": rng.normal(0, 1.0), "radius": r})
+        items.append(
+            {
+                "x": 2.5 * R * i,
+                "y": 2.5 * R * j,
+                "vx": rng.normal(0, 1.0),
+                "vy": rng.normal(0, 1.0),
+                "radius": r,
+            }
+        )
     w = []
     if walls:
         lo, hi = -2 * R, 2.5 * R * side + R
-        w = [{"kind": "halfplane", "point": [lo, lo], "normal": [1.0, 0.0], "material": "wall"},
-             {"kind": "halfplane", "point": [hi, hi], "normal": [-1.0, 0.0], "material": "wall"},
-             {"kind": "halfplane", "point": [lo, lo], "normal": [0.0, 1.0], "material": "wall"},
-             {"kind": "halfplane", "point": [hi, hi], "normal": [0.0, -1.0], "material": "wall"}]
+        w = [
+            {"kind": "halfplane", "point": [lo, lo], "normal": [1.0, 0.0], "material": "wall"},
+            {"kind": "halfplane", "point": [hi, hi], "normal": [-1.0, 0.0], "material": "wall"},
+            {"kind": "halfplane", "point": [lo, lo], "normal": [0.0, 1.0], "material": "wall"},
+            {"kind": "halfplane", "point": [hi, hi], "normal": [0.0, -1.0], "material": "wall"},
+        ]
     return {"items": items, "walls": w}
 
 
@@ -223,8 +238,9 @@ def test_energy_conserved_without_damping_or_friction():
     Euler energy error for dt/t_c ~ 1/60.
     """
     g = _gas(25, 5, walls=True)
-    s = scene(g["items"], 1e-6, 20000, walls=g["walls"],
-              contact={"damping": "none", "tangential": False})
+    s = scene(
+        g["items"], 1e-6, 20000, walls=g["walls"], contact={"damping": "none", "tangential": False}
+    )
     sim = Simulation(s)
     e0 = _hertz_energy(sim)
     collisions = 0

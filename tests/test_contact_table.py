@@ -38,12 +38,21 @@ def test_binning_matches_brute_force(periodic):
     Reference: brute-force pair search on the positions of the last table build (x_ref).
     """
     s = scene([], 1e-6, 1, forces={"gravity": [0.0, -9.81]})
-    s["particles"] = [{
-        "kind": "pour", "count": 300, "material": "glass",
-        "radius_distribution": {"distribution": "lognormal", "median": 0.003, "sigma": 0.8,
-                                "min": 0.001, "max": 0.01},
-        "region": [-0.1, 0.0, 0.1, 0.25],
-    }]
+    s["particles"] = [
+        {
+            "kind": "pour",
+            "count": 300,
+            "material": "glass",
+            "radius_distribution": {
+                "distribution": "lognormal",
+                "median": 0.003,
+                "sigma": 0.8,
+                "min": 0.001,
+                "max": 0.01,
+            },
+            "region": [-0.1, 0.0, 0.1, 0.25],
+        }
+    ]
     s["walls"] = [{"kind": "halfplane", "point": [0, 0], "normal": [0, 1], "material": "wall"}]
     if periodic:
         s["domain"] = {"xmin": -0.1, "xmax": 0.1, "periodic_x": True}
@@ -149,8 +158,16 @@ def test_coulomb_bound_in_loaded_bed():
     Reference: the Coulomb slider condition of Eq. 19 with the pair's mu (Table 1 values).
     """
     s = scene([], 2.5e-6, 1, forces={"gravity": [0.0, -9.81]})
-    s["particles"] = [{"kind": "pour", "count": 60, "radii": [R, 2 * R], "fractions": [0.5, 0.5],
-                       "material": "glass", "region": [-0.05, 0.0, 0.05, 0.4]}]
+    s["particles"] = [
+        {
+            "kind": "pour",
+            "count": 60,
+            "radii": [R, 2 * R],
+            "fractions": [0.5, 0.5],
+            "material": "glass",
+            "region": [-0.05, 0.0, 0.05, 0.4],
+        }
+    ]
     s["vessel"] = {"xmin": -0.05, "xmax": 0.05, "material": "wall"}
     sim = Simulation(s)
     at_bound = 0

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from taichi_dem import SceneError, load_scene
+from taichi_dem import SceneError
 from taichi_dem.cli import main
 
 PACKING = Path(__file__).resolve().parent.parent / "configs" / "packing.yaml"
@@ -23,7 +23,10 @@ BAD = [
     ("simulation.dt=-1e-6", "simulation.dt: got -1e-06; must be > 0"),
     ("simulation.dt=1e-4", "the contact stability limit is"),
     ("simulation.precision=float16", "valid values are 'float32', 'float64'"),
-    ("materials.particle.youngs_modulus=0", "materials.particle.youngs_modulus: got 0.0; must be > 0"),
+    (
+        "materials.particle.youngs_modulus=0",
+        "materials.particle.youngs_modulus: got 0.0; must be > 0",
+    ),
     ("materials.particle.poisson_ratio=0.5", "must be in (-1, 0.5)"),
     ("materials.wall.poisson_ratio=-1.0", "materials.wall.poisson_ratio: got -1.0"),
     ("particles.0.radii=[0.01, -0.005]", "particles.0.radii: got [0.01, -0.005]"),
@@ -105,8 +108,20 @@ def test_packing_cli_writes_every_output(tmp_path):
     """The packing scene, shortened with --set, runs through the CLI and writes frames,
     video, final state, time series and a summary with the documented keys."""
     out = tmp_path / "pk"
-    rc = main([str(PACKING), "--set", "simulation.end_time=0.01", "--set", "output.frames=4",
-               "--set", "output.timeseries_samples=20", "--out", str(out), "--quiet"])
+    rc = main(
+        [
+            str(PACKING),
+            "--set",
+            "simulation.end_time=0.01",
+            "--set",
+            "output.frames=4",
+            "--set",
+            "output.timeseries_samples=20",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     assert len(list((out / "frames").glob("frame_*.png"))) == 5
     assert (out / "packing.mp4").stat().st_size > 1000
@@ -115,8 +130,13 @@ def test_packing_cli_writes_every_output(tmp_path):
         assert st[k].shape == (149,)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["steps"] == 4000
-    for k in ("simulated_time_s", "wall_time_s", "particle_steps_per_s", "final_kinetic_energy_J",
-              "mean_coordination"):
+    for k in (
+        "simulated_time_s",
+        "wall_time_s",
+        "particle_steps_per_s",
+        "final_kinetic_energy_J",
+        "mean_coordination",
+    ):
         assert k in summary
     assert set(summary["wall_time_s"]) >= {"compile", "run"}
     rows = list(csv.reader((out / "timeseries.csv").open()))
@@ -127,8 +147,21 @@ def test_packing_cli_writes_every_output(tmp_path):
 def test_gui_without_display_says_so(tmp_path, capsys, monkeypatch):
     """--gui without a display says so clearly and still runs headless."""
     monkeypatch.delenv("DISPLAY", raising=False)
-    rc = main([str(PACKING), "--set", "simulation.steps=200", "--set", "output.frames=1",
-               "--set", "output.video=false", "--out", str(tmp_path / "g"), "--quiet", "--gui"])
+    rc = main(
+        [
+            str(PACKING),
+            "--set",
+            "simulation.steps=200",
+            "--set",
+            "output.frames=1",
+            "--set",
+            "output.video=false",
+            "--out",
+            str(tmp_path / "g"),
+            "--quiet",
+            "--gui",
+        ]
+    )
     assert rc == 0
     assert "no display found" in capsys.readouterr().err
 

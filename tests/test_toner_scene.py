@@ -105,12 +105,29 @@ def test_toner_cli_writes_every_output(tmp_path):
     potential.png, waveform.png, state, time series and a summary with the development
     result."""
     out = tmp_path / "tn"
-    rc = main([str(TONER), "--set", "forces.electrostatic.periods=null", "--set",
-               "simulation.end_time=2e-5", "--set", "output.frames=3", "--out", str(out),
-               "--quiet"])
+    rc = main(
+        [
+            str(TONER),
+            "--set",
+            "forces.electrostatic.periods=null",
+            "--set",
+            "simulation.end_time=2e-5",
+            "--set",
+            "output.frames=3",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert rc == 0
-    for f in ("toner.mp4", "potential.png", "waveform.png", "state_final.npz",
-              "timeseries.csv", "summary.json"):
+    for f in (
+        "toner.mp4",
+        "potential.png",
+        "waveform.png",
+        "state_final.npz",
+        "timeseries.csv",
+        "summary.json",
+    ):
         assert (out / f).stat().st_size > 0, f
     assert len(list((out / "frames").glob("*.png"))) == 4
     summary = json.loads((out / "summary.json").read_text())
