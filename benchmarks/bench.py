@@ -20,18 +20,15 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import taichi as ti
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from beds import bed_particles, bed_scene  # noqa: E402
-
-from taichi_dem import Simulation  # noqa: E402
-from taichi_dem.runtime import init_taichi  # noqa: E402
+from taichi_dem import Simulation
+from taichi_dem.beds import bed_particles, bed_scene
+from taichi_dem.runtime import init_taichi
 
 ROOT = Path(__file__).resolve().parent.parent
 ROWS: list[str] = []

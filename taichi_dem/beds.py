@@ -1,4 +1,4 @@
-"""Dense bidisperse beds for benchmarks: a hexagonal stack of particles resting on a floor."""
+"""Dense bidisperse beds for benchmarks and tests: a hexagonal stack resting on a floor."""
 
 from __future__ import annotations
 
