@@ -73,8 +73,12 @@ def scene_view(sim: Simulation, width: int) -> SceneView:
     bands = []
     es = s.forces.electrostatic
     if es is not None:
-        b = es.image_half_width
-        bands.append(Band(-b, b, 0.0, (240, 200, 40), "image area"))
+        b, two_l = es.image_half_width, 2.0 * es.half_period
+        # one band per field period inside the box (the image pattern repeats every 2 L)
+        for k in range(math.ceil((xlo - b) / two_l), math.floor((xhi + b) / two_l) + 1):
+            c = k * two_l
+            label = "image area" if k == 0 else ""
+            bands.append(Band(max(c - b, xlo), min(c + b, xhi), 0.0, (240, 200, 40), label))
     pad = 0.02 * (xhi - xlo)
     return SceneView(
         xmin_m=xlo if s.domain.periodic_x else xlo - pad,

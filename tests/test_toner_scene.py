@@ -14,7 +14,8 @@ from taichi_dem import Simulation, load_scene
 from taichi_dem.cli import main
 from taichi_dem.toner import development_summary
 
-TONER = Path(__file__).resolve().parent.parent / "configs" / "toner.yaml"
+ROOT = Path(__file__).resolve().parent.parent
+TONER = ROOT / "configs" / "toner.yaml"
 
 
 def test_charged_particle_in_uniform_field():
@@ -144,3 +145,48 @@ def test_periodic_width_must_be_whole_field_periods():
 
     with pytest.raises(SceneError, match="domain.xmax: .*whole number of field periods"):
         load_scene(TONER, ["domain.xmax=3.0e-4"])
+
+
+def test_stokes_drag_terminal_velocity():
+    """With Stokes air drag a charged toner in a uniform field (V_ch = 0, constant roll
+    voltage) reaches the terminal velocity v = q E / (6 pi mu r), E = V / h.
+
+    Reference: Stokes drag balance and its exponential approach v_term (1 - exp(-t/tau)),
+    tau = m / (6 pi mu r) = 0.22 ms for r = 4 um.
+    """
+    r, h, v, mu = 4e-6, 200e-6, 4.0, 1.81e-5
+    over = [
+        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
+        "[{x: 0.0, y: 1.9e-4, radius: 4.0e-6}]}]",
+        "forces.electrostatic.v_charge=0.0",
+        f"forces.electrostatic.v_high={v}",
+        f"forces.electrostatic.v_low={v}",
+        "forces.electrostatic.periods=null",
+        "simulation.steps=1",
+        f"forces.drag={{air_viscosity: {mu}}}",
+    ]
+    sim = Simulation(TONER, overrides=over)
+    m = 4 / 3 * math.pi * r**3 * 1100.0
+    tau = m / (6 * math.pi * mu * r)
+    sim.advance(int(6 * tau / 1e-8))
+    v_term = 0.02 * m * (v / h) / (6 * math.pi * mu * r)
+    assert sim.state()["y"][0] > r  # still in flight
+    # v(t) = v_term (1 - exp(-t / tau)): at 6 tau the deficit is exp(-6) = 0.25%
+    assert -sim.state()["vy"][0] == pytest.approx(v_term * (1 - math.exp(-6)), rel=2e-4)
+
+
+def test_size_and_charge_distributions():
+    """Toner radius (log-normal) and Q/M (normal) are drawn per particle with the given
+    median/sigma and mean/std, clipped to their bounds, reproducibly from the seed.
+
+    Reference: sample statistics of 1000 draws (median within 3%, std within 10%)."""
+    from taichi_dem.generate import build_particles
+
+    s = load_scene(ROOT / "configs/toner_many.yaml")
+    p = build_particles(s)
+    assert p.n == 1000
+    assert np.median(p.radius) == pytest.approx(3.2e-6, rel=0.03)
+    assert p.radius.min() >= 2e-6 and p.radius.max() <= 5e-6
+    assert p.charge_to_mass.mean() == pytest.approx(0.02, rel=0.03)
+    assert p.charge_to_mass.std() == pytest.approx(0.004, rel=0.1)
+    assert np.array_equal(build_particles(s).radius, p.radius)
