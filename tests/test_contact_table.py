@@ -179,3 +179,34 @@ def test_coulomb_bound_in_loaded_bed():
             at_bound += int(np.sum(ratio > 1 - 1e-9))
     assert at_bound > 0
     assert sim.diagnostics()["contacts"] > 60
+
+
+def test_parallel_layout_matches_fused():
+    """The parallel kernel layout (one launch per step, parallel loops, atomic force sums)
+    gives the same trajectories as the fused serial layout, to round-off, on a pour with
+    collisions, wall contacts and re-binning.
+
+    Reference: the fused layout run of the same scene.
+    """
+    s = scene([], 2.5e-6, 1, forces={"gravity": [0.0, -9.81]})
+    s["particles"] = [
+        {
+            "kind": "pour",
+            "count": 40,
+            "radii": [R, 2 * R],
+            "material": "glass",
+            "region": [-0.04, 0.0, 0.04, 0.3],
+        }
+    ]
+    s["vessel"] = {"xmin": -0.04, "xmax": 0.04, "material": "wall"}
+    runs = {}
+    for mode in ("fused", "parallel"):
+        s["simulation"]["mode"] = mode
+        sim = Simulation(s)
+        sim.advance(60000)  # 0.15 s: the first particles have landed
+        assert sim.mode == mode
+        runs[mode] = (sim.state(), sim.rebuilds, sim.diagnostics()["contacts"])
+    (fa, ra, ca), (pa, rp, cp) = runs["fused"], runs["parallel"]
+    assert ca == cp > 0 and ra == rp > 1
+    for k in ("x", "y", "vx", "vy", "omega"):
+        np.testing.assert_allclose(pa[k], fa[k], rtol=1e-9, atol=1e-12)

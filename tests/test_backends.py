@@ -1,0 +1,113 @@
+"""The GPU code path (SPIR-V through Vulkan; a software device on CI) and the live GUI (on a
+virtual X display). Skipped where the machine has neither."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taichi_dem import Simulation
+from taichi_dem.runtime import current_arch, init_taichi
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _vulkan() -> bool:
+    try:
+        init_taichi("vulkan", "float32")
+        ok = current_arch() == "vulkan"
+    except Exception:
+        ok = False
+    return ok
+
+
+@pytest.fixture
+def vulkan():
+    if not _vulkan():
+        init_taichi("cpu", "float64")
+        pytest.skip("no Vulkan device (install mesa-vulkan-drivers)")
+    yield
+    init_taichi("cpu", "float64")
+
+
+def test_vulkan_matches_cpu(vulkan):
+    """The parallel layout compiled to SPIR-V (Vulkan, float32) follows the CPU float32 run
+    of the first 0.1 s of the packing pour (free flight and first impacts) to 1e-5 m, and
+    runs the toner field kernel to the same first landings within 0.5 um (1/8 of a toner
+    radius; float32 contact arithmetic differs in rounding between LLVM and SPIR-V).
+
+    Reference: the CPU (LLVM) float32 run of the same scenes.
+    """
+    over = ["simulation.precision=float32", "simulation.end_time=0.1"]
+    res = {}
+    for arch in ("vulkan", "cpu"):
+        init_taichi(arch, "float32")
+        sim = Simulation(ROOT / "configs/packing.yaml", overrides=over, arch=arch)
+        sim.advance(4000)
+        assert sim.arch == arch.replace("cpu", "x64")
+        tn = Simulation(
+            ROOT / "configs/toner.yaml",
+            arch=arch,
+            overrides=[
+                "simulation.precision=float32",
+                "forces.electrostatic.periods=null",
+                "simulation.end_time=1e-4",
+            ],
+        )
+        tn.advance(tn.scene.simulation.n_steps)
+        res[arch] = (sim.state(), tn.first_wall_contact())
+    (sv, (tv, xv)), (sc, (tc, xc)) = res["vulkan"], res["cpu"]
+    assert np.abs(sv["y"] - sc["y"]).max() < 1e-5
+    landed = tc[:, 0] >= 0
+    assert landed.sum() > 10 and np.array_equal(landed, tv[:, 0] >= 0)
+    assert np.abs(xv[landed, 0] - xc[landed, 0]).max() < 5e-7
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb not installed")
+def test_gui_opens_a_live_window(tmp_path):
+    """--gui opens a live Taichi window on a (virtual) display and the run completes."""
+    disp = ":97"
+    xvfb = subprocess.Popen(
+        ["Xvfb", disp, "-screen", "0", "1024x768x24"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(1.0)
+        env = dict(os.environ, DISPLAY=disp)
+        out = tmp_path / "gui"
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "taichi_dem",
+                str(ROOT / "configs/packing.yaml"),
+                "--gui",
+                "--set",
+                "simulation.steps=2000",
+                "--set",
+                "output.frames=4",
+                "--set",
+                "output.video=false",
+                "--out",
+                str(out),
+                "--quiet",
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    finally:
+        xvfb.terminate()
+        xvfb.wait()
+    assert p.returncode == 0, p.stderr
+    assert "no display" not in p.stderr and "cannot open a window" not in p.stderr
+    assert len(list((out / "frames").glob("*.png"))) == 5
