@@ -264,3 +264,43 @@ def test_wall_material_sets_stiffness():
     sim = Simulation(scene(items, 2e-6, 1, walls=[FLOOR], forces={"gravity": [0.0, -g]}))
     sim.advance(20000)
     assert R - sim.state()["y"][0] == pytest.approx(d_eq, rel=1e-3)
+
+
+def test_segment_wall_contact():
+    """A segment wall acts like a plane along its length and ends at its endpoints: a sphere
+    dropped onto a tilted segment (30 deg, frictionless) slides off its lower end with the
+    speed of the frictionless incline, sqrt(2 g dh), dh the height lost while touching, and a
+    sphere dropped beside the segment falls past it untouched.
+
+    Reference: energy conservation on a frictionless incline (no rolling without friction).
+    """
+    g, ang = 9.81, math.radians(30)
+    p0, p1 = (-0.05, 0.05 * math.tan(ang)), (0.05, -0.05 * math.tan(ang))
+    seg = {"kind": "segment", "p0": list(p0), "p1": list(p1), "material": "wall"}
+    ny = math.cos(ang)  # y component of the segment's upward unit normal
+    x0 = -0.03
+    y0 = -x0 * math.tan(ang) + R / ny + 1e-6
+    items = [{"x": x0, "y": y0, "radius": R}, {"x": 0.2, "y": 0.0, "radius": R}]
+    s = scene(items, 2e-6, 1, walls=[seg], forces={"gravity": [0.0, -g]},
+              friction={"glass/glass": 0.0, "glass/wall": 0.0})
+    sim = Simulation(s)
+    left_at = None
+    for _ in range(1000):
+        sim.advance(250)
+        st = sim.state()
+        if st["x"][0] > p1[0] + R and left_at is None:
+            left_at = (st["x"][0], st["y"][0], st["vx"][0], st["vy"][0])
+            break
+    assert left_at is not None
+    x, y, vx, vy = left_at
+    # past the end of the segment the sphere is in free fall: energy still balances
+    dh = y0 - y
+    assert math.hypot(vx, vy) == pytest.approx(math.sqrt(2 * g * dh), rel=0.01)
+    assert vx > 0 and vy < 0
+    # the segment ends: the sphere falls below where an infinite plane would have held it
+    sim.advance(25000)
+    st = sim.state()
+    assert st["y"][0] < -st["x"][0] * math.tan(ang) - 2 * R
+    st = sim.state()
+    assert st["x"][1] == 0.2 and st["vx"][1] == 0.0  # the bystander fell straight
+    assert st["vy"][1] == pytest.approx(-g * sim.time, rel=1e-9)
