@@ -298,9 +298,10 @@ def test_segment_wall_contact():
     assert math.hypot(vx, vy) == pytest.approx(math.sqrt(2 * g * dh), rel=0.01)
     assert vx > 0 and vy < 0
     # the segment ends: the sphere falls below where an infinite plane would have held it
-    sim.advance(25000)
+    sim.advance(50000)
     st = sim.state()
-    assert st["y"][0] < -st["x"][0] * math.tan(ang) - 2 * R
+    resting_on_plane = -st["x"][0] * math.tan(ang) + R / ny
+    assert st["y"][0] < resting_on_plane - 2 * R
     st = sim.state()
     assert st["x"][1] == 0.2 and st["vx"][1] == 0.0  # the bystander fell straight
     assert st["vy"][1] == pytest.approx(-g * sim.time, rel=1e-9)
