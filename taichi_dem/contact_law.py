@@ -54,12 +54,13 @@ def make_contact_law(normal: str, linear_stiffness: float, zeta: float, tangenti
         return eta
 
     @ti.func
-    def voigt_update(en, es, dun, dus, delta, e_star, r_star, m_star, ks_ratio, mu, dt):
+    def voigt_update(en, es, dun, dus, delta, e_star, r_star, m_star, ks_ratio, ks_sqrt, mu, dt):
         """One step of the incremental Voigt contact with Coulomb slider (Eqs. 8-19).
 
         en, es: elastic forces carried from the last step (Eqs. 11, 16), N;
         dun, dus: normal and tangential displacement increments (Eqs. 6-7), m;
-        delta: current overlap, m. Returns [f_n, f_s, e_n, e_s] (N).
+        delta: current overlap, m; ks_ratio = K_s/K_n (Eq. 29) and ks_sqrt its square root.
+        Returns [f_n, f_s, e_n, e_s] (N).
         """
         fn = 0.0 * en
         fs = 0.0 * en
@@ -74,7 +75,8 @@ def make_contact_law(normal: str, linear_stiffness: float, zeta: float, tangenti
             kn_mid = normal_stiffness(e_star, r_star, ti.max(delta - 0.5 * dun, 0.0))
             e_n = e_n + kn_mid * dun
         kn = normal_stiffness(e_star, r_star, delta)
-        dn = dashpot(m_star, kn) * dun / dt  # Eq. 9
+        eta_n = dashpot(m_star, kn)
+        dn = eta_n * dun / dt  # Eq. 9
         if e_n <= 0.0:
             # Eq. 18: the contact is released
             e_n = 0.0 * en
@@ -84,7 +86,8 @@ def make_contact_law(normal: str, linear_stiffness: float, zeta: float, tangenti
             if ti.static(tangential):
                 ks = ks_ratio * kn  # Eq. 29
                 e_s = e_s + ks * dus  # Eqs. 13, 16
-                ds = dashpot(m_star, ks) * dus / dt  # Eqs. 14, 17
+                # eta_s = 2 zeta sqrt(m* K_s) = eta_n sqrt(K_s / K_n) (Eq. 31)
+                ds = eta_n * ks_sqrt * dus / dt  # Eqs. 14, 17
                 cap = mu * e_n
                 if ti.abs(e_s) >= cap:
                     # Eq. 19: slip; the slider carries mu e_n and the dashpot nothing

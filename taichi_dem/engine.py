@@ -77,6 +77,7 @@ class Engine:
         self.e_star = ti.field(real, (nm, nm))
         self.mu = ti.field(real, (nm, nm))
         self.ks_ratio = ti.field(real, (nm, nm))
+        self.ks_sqrt = ti.field(real, (nm, nm))
         # --- walls: kind 0 half-plane (a = point, b = inward normal), 1 segment (a, b ends)
         self.wall_kind = ti.field(ti.i32, nw)
         self.wall_a = ti.Vector.field(2, real, nw)
@@ -273,6 +274,7 @@ class Engine:
                     ri * rj / (ri + rj),
                     mi * mj / (mi + mj),
                     self.ks_ratio[ma, mb],
+                    self.ks_sqrt[ma, mb],
                     self.mu[ma, mb],
                     dt,
                 )
@@ -330,6 +332,7 @@ class Engine:
                     ri,
                     self.mass[i],
                     self.ks_ratio[ma, ma],
+                    self.ks_sqrt[ma, ma],
                     self.mu[ma, mw],
                     dt,
                 )
@@ -384,10 +387,10 @@ class Engine:
         if dr.dot(dr) > ti.static((0.5 * self.spec["skin"]) ** 2):
             self.flags[FLAG_REBUILD] = 1  # plain store, no contended atomic per particle
         if ti.static(self.spec["guard"]):
-            step_len = v.norm() * dt
+            step2 = v.dot(v) * (dt * dt)
             finite = self.is_finite(v[0]) and self.is_finite(v[1]) and self.is_finite(w)
             finite = finite and self.is_finite(x[0]) and self.is_finite(x[1])
-            if (not finite) or step_len > self.radius[i]:
+            if (not finite) or step2 > self.radius[i] * self.radius[i]:
                 if ti.atomic_max(self.flags[FLAG_BLOWUP], 1) == 0:
                     self.flags[FLAG_BLOWUP_PARTICLE] = i
                     self.flags[FLAG_BLOWUP_STEP] = step
@@ -396,7 +399,7 @@ class Engine:
                     self.blowup_values[2] = v[0]
                     self.blowup_values[3] = v[1]
                     self.blowup_values[4] = w
-                    self.blowup_values[5] = step_len
+                    self.blowup_values[5] = ti.sqrt(step2)
 
     # ------------------------------------------------------------------ kernels
 

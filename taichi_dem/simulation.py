@@ -347,6 +347,7 @@ class Simulation:
         e.e_star.from_numpy(self.tables.e_star.astype(real))
         e.mu.from_numpy(np.nan_to_num(self.tables.mu).astype(real))
         e.ks_ratio.from_numpy(self.tables.ks_ratio.astype(real))
+        e.ks_sqrt.from_numpy(np.sqrt(self.tables.ks_ratio).astype(real))
         self._upload_walls()
         e.wall_first_t.fill(-1.0)
         e.flags[eng.FLAG_REBUILD] = 1
