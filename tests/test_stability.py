@@ -140,7 +140,9 @@ def test_deep_initial_overlap_refused():
 def test_ten_to_one_bed_settles():
     """A bed poured from sizes spanning 10:1 (1-10 mm, log-normal) settles without
     explosion: every particle stays in the vessel, overlaps stay below 5% of the smaller
-    radius, and the kinetic energy falls below 1e-6 of the bed's potential energy.
+    radius, and the kinetic energy falls below 1e-6 of the bed's potential energy (not to
+    zero: the model has no rolling resistance, so a sphere left rolling on the floor keeps
+    rolling; measured ~1e-9).
 
     Reference: energy dissipation of the critically damped contacts (Eqs. 30-31).
     """
@@ -165,7 +167,7 @@ def test_ten_to_one_bed_settles():
     r = sim.particles.radius
     assert r.max() / r.min() > 9
     worst = 0.0
-    for _ in range(40):
+    for _ in range(60):  # 0.6 s: the pour lands by ~0.45 s
         sim.advance(10000)
         worst = max(worst, sim.diagnostics()["max_overlap_ratio"])
     st = sim.state()
