@@ -35,9 +35,10 @@ Impacts: one Simulation per setting; the step-by-step measurement run compiles t
 the simulation is then reset to its initial state with ``Simulation.set_state`` (exact: the
 contact history is zero once the bodies have separated, which the report checks by comparing
 the end state bit for bit) and ``advance(n)`` of the whole impact is timed in one call.
-Scenes: a fresh Simulation per repeat, ``advance(1)`` first (compile or kernel-cache load, not
-timed), then the remaining steps timed in one call. Field: the kernel's first launch compiles,
-then ``launches`` launches per repeat are timed.
+Scenes: one Simulation per setting whose Taichi fields are all copied before the first step and
+restored before every repeat (each repeat must reproduce the first bit for bit), ``advance(1)``
+first (the first repeat compiles there; not timed), then the remaining steps timed in one call.
+Field: the kernel's first launch compiles, then ``launches`` launches per repeat are timed.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ import numpy as np
 import taichi as ti
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from . import toner as toner_mod
 from .config import load_scene
@@ -173,8 +175,11 @@ def _pct(x: float) -> str:
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    def esc(cells: list[str]) -> str:
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+    lines = [esc(header), "|" + "---|" * len(header)]
+    lines += [esc(r) for r in rows]
     return "\n".join(lines)
 
 
@@ -445,19 +450,18 @@ def _measure_oblique(sim: Simulation, theta_deg: float, max_steps: int) -> dict[
 
 
 def run_oblique(
-    fracs: Sequence[float],
-    precisions: Sequence[str],
+    plan: Sequence[tuple[str, Sequence[float]]],
     angles: Sequence[float],
     repeats: int,
     tol: float,
 ) -> list[dict[str, Any]]:
-    """Case 2: sphere on the floor y = 0 at each angle, dt fraction and precision."""
+    """Case 2: sphere on the floor y = 0 at each angle, precision and its dt fractions."""
     rows = []
     floor = {"kind": "halfplane", "point": [0.0, 0.0], "normal": [0.0, 1.0], "material": "wall"}
     items = [{"x": 0.0, "y": R + GAP, "radius": R}]
     tc_hertz = head_on_reference("hertz")["t_c"]
     assert tc_hertz is not None
-    for prec in precisions:
+    for prec, fracs in plan:
         init_taichi("cpu", prec)
         lim = dt_limit(impact_scene(items, 1e-12, prec, OBLIQUE_CONTACT, [floor]))
         for frac in fracs:
@@ -514,6 +518,28 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
+def _fresh_runtime(precision: str) -> None:
+    """Reset Taichi so that the next Simulation is the first of a fresh runtime.
+
+    Compiled kernels are cached on disk keyed by their code, which names the fields by id. A
+    second Simulation in the same runtime has new field ids and compiles again (~5 s for the
+    scenes); the first Simulation of a fresh runtime always gets the same ids, so it loads
+    the kernels that an earlier run of the same setting compiled (~1 s), and its helper
+    kernels (field copies) are shared by all settings.
+    ``init_taichi`` resets only when the precision (or arch, threads) changes, hence the
+    round trip through the other precision (~0.5-1 s).
+    """
+    init_taichi("cpu", "float32" if precision == "float64" else "float64")
+    init_taichi("cpu", precision)
+
+
+def _engine_fields(sim: Simulation) -> dict[str, Any]:
+    """Every Taichi field of the simulation's engine (state, model, contact table, flags)."""
+    return {
+        k: v for k, v in vars(sim.engine).items() if isinstance(v, (ti.ScalarField, ti.MatrixField))
+    }
+
+
 def _scene_runs(
     path: Path,
     overrides: list[str],
@@ -521,18 +547,42 @@ def _scene_runs(
     measure: Callable[[Simulation], dict[str, Any]],
     prepare: Callable[[Simulation], None] | None = None,
 ) -> tuple[dict[str, Any], list[float], int, bool, float]:
-    """Fresh Simulation per repeat: advance(1) (compile, untimed), then time the rest."""
+    """Time ``repeats`` runs of a scene from its initial state; returns the first measurement.
+
+    One Simulation per setting, built in a freshly reset runtime (see ``_fresh_runtime``);
+    every Taichi field of its engine is copied once before the first step. Each run restores
+    that copy (and the step counter), so it starts from the exact initial state, calls
+    ``advance(1)`` (the first run compiles there; not timed) and times the remaining steps in
+    one call. Each later run must reproduce the first run's measurement bit for bit (returned
+    as ``same``); should the contact table have grown (a new engine), a fresh Simulation is
+    built instead of restoring.
+    """
     samples: list[float] = []
     first: dict[str, Any] | None = None
     same = True
-    n = 0
-    lim = math.nan
-    for _ in range(repeats):
-        sim = Simulation(path, overrides=overrides)
+    precision = load_scene(path, overrides).simulation.precision
+
+    def build() -> tuple[Simulation, dict[str, np.ndarray]]:
+        _fresh_runtime(precision)
+        s = Simulation(path, overrides=overrides)
         if prepare is not None:
-            prepare(sim)
-        n = sim.scene.simulation.n_steps
-        lim = sim.limit.dt_limit
+            prepare(s)
+        return s, {k: f.to_numpy() for k, f in _engine_fields(s).items()}
+
+    sim, snap = build()
+    engine = sim.engine
+    n = sim.scene.simulation.n_steps
+    lim = sim.limit.dt_limit
+    for r in range(repeats):
+        if r > 0:
+            if sim.engine is not engine:
+                sim, snap = build()
+                engine = sim.engine
+            else:
+                for k, f in _engine_fields(sim).items():
+                    f.from_numpy(snap[k])
+                sim.step_count = 0
+                sim.rebuilds = 0
         sim.advance(1)
         t0 = time.perf_counter()
         sim.advance(n - 1)
@@ -542,7 +592,6 @@ def _scene_runs(
             first = res
         else:
             same = same and _same(first, res)
-        del sim
     assert first is not None
     return first, samples, n, same, lim
 
@@ -561,9 +610,13 @@ def run_packing(
     repeats: int,
     tol: float,
     end_time: float | None,
-    sensitivity: bool,
+    sensitivity: int,
 ) -> dict[str, Any]:
-    """Case 3: settings are (knob, label, dt, precision); reference float64 at ref_dt."""
+    """Case 3: settings are (knob, label, dt, precision); reference float64 at ref_dt.
+
+    ``sensitivity`` extra float64 runs at the paper's dt with one low particle moved by 1 nm
+    before the pour measure how much the chaotic pour amplifies a tiny difference.
+    """
     extra = [f"simulation.end_time={end_time!r}"] if end_time else []
     init_taichi("cpu", "float64")
     lim = dt_limit(PACKING)
@@ -603,37 +656,49 @@ def run_packing(
             + ", ".join(f"{k} {_e(v)}" for k, v in row["errors"].items())
             + f", {_fmt_s(row['timing']['median_s'])}"
         )
-    sens = None
-    if sensitivity:
-        init_taichi("cpu", "float64")
-        ov = [f"simulation.dt={PAPER_PACKING_DT!r}", "simulation.precision=float64", *extra]
+    base = next(
+        (r for r in rows if r["dt"] == PAPER_PACKING_DT and r["precision"] == "float64"), None
+    )
+    nudges: list[dict[str, Any]] = []
+    init_taichi("cpu", "float64")
+    ov = [f"simulation.dt={PAPER_PACKING_DT!r}", "simulation.precision=float64", *extra]
+    for rank, shift in [(0, 1e-9), (0, -1e-9), (1, 1e-9)][:sensitivity]:
 
-        def nudge(sim: Simulation) -> None:
+        def nudge(sim: Simulation, rank: int = rank, shift: float = shift) -> None:
             st = sim.state()
             x = st["x"].copy()
-            x[0] += 1e-9
+            x[int(np.argsort(st["y"])[rank])] += shift  # low particles land first
             sim.set_state(x=x)
 
         vals, samples, n, _, _ = _scene_runs(PACKING, ov, 1, _packing_measure, nudge)
-        base = next(
-            (r for r in rows if r["dt"] == PAPER_PACKING_DT and r["precision"] == "float64"), None
-        )
         diff = None
         if base is not None:
             diff = {
                 k: (_rel(vals[k], base["values"][k]) if base["values"][k] else None)
                 for k in PACKING_KEYS
             }
-        sens = {
-            "what": "paper dt, float64, particle 0 moved by +1 nm in x before the pour",
-            "dt": PAPER_PACKING_DT,
-            "steps": n,
-            "timing": _timing(samples),
-            "values": vals,
-            "errors": errors_of(vals),
-            "difference_to_unperturbed": diff,
-        }
-        _log(f"packing sensitivity (1 nm nudge): difference to unperturbed {diff}")
+        what = f"{'lowest' if rank == 0 else 'second lowest'} particle {shift * 1e9:+g} nm in x"
+        nudges.append(
+            {
+                "what": what,
+                "dt": PAPER_PACKING_DT,
+                "steps": n,
+                "timing": _timing(samples),
+                "values": vals,
+                "errors": errors_of(vals),
+                "difference_to_unperturbed": diff,
+            }
+        )
+        _log(f"packing sensitivity ({what}): difference to unperturbed {diff}")
+    floor: dict[str, float] = {}
+    for k in PACKING_KEYS:
+        d = [
+            x["difference_to_unperturbed"][k]
+            for x in nudges
+            if x["difference_to_unperturbed"] and x["difference_to_unperturbed"][k] is not None
+        ]
+        if d:
+            floor[k] = max(d)
     return {
         "dt_limit": lim,
         "reference": {
@@ -644,7 +709,8 @@ def run_packing(
             "values": ref_vals,
         },
         "rows": rows,
-        "sensitivity": sens,
+        "sensitivity": nudges,
+        "sensitivity_floor": floor,
         "end_time": end_time or load_scene(PACKING).simulation.end_time,
         "particles": int(build_particles(load_scene(PACKING)).n),
     }
@@ -704,6 +770,7 @@ def _toner_measure(sim: Simulation) -> dict[str, Any]:
         "t_land": t[:, k].copy(),
         "x_land": x[:, k].copy(),
         "fates": fates,
+        "x_final": sim.state()["x"],
         "developed": int(summ["image_area"]["count"]),
         "landed": int((t[:, k] >= 0).sum()),
     }
@@ -749,7 +816,18 @@ def run_toner(
             "landed": res["landed"],
             "landed_diff": res["landed"] - ref["landed"],
             "fate_changes": int((res["fates"] != ref["fates"]).sum()),
+            "changed_max_edge_distance_m": None,
+            "fate_transitions": {},
         }
+        changed = res["fates"] != ref["fates"]
+        for f_ref, f_new in zip(ref["fates"][changed], res["fates"][changed]):
+            key = f"{f_ref} -> {f_new}"
+            vals["fate_transitions"][key] = vals["fate_transitions"].get(key, 0) + 1
+        if changed.any():
+            # how close the toner whose fate changed end to the image edge |x| = b
+            xs = np.concatenate([res["x_final"][changed], ref["x_final"][changed]])
+            xw = np.abs(xs - two_l * np.round(xs / two_l))
+            vals["changed_max_edge_distance_m"] = float(np.abs(xw - es.image_half_width).max())
         errors = {
             "max_dx_over_h": vals["max_dx_m"] / gap,
             "mean_dx_over_h": vals["mean_dx_m"] / gap,
@@ -865,6 +943,21 @@ def run_field(
     emag = np.hypot(rx, ry)
     emax, emean = float(emag.max()), float(emag.mean())
     _log(f"field reference on {gx.size} points: {ref_s:.1f} s, max |E| {emax:.3g} V/m")
+    # fewest terms whose float64 truncation error on the lowest row (where |E| and the error
+    # peak) is within tol of max |E|: bisection on n
+    low = gy == ys[0]
+    lo_n, hi_n = max(n_terms), 4000
+
+    def row_err(n: int) -> float:
+        fx, fy = field(gx[low], gy[low], v_dev, FieldParams(n_terms=n))
+        return float(np.hypot(fx - rx[low], fy - ry[low]).max()) / emax
+
+    terms_for_tol = None
+    if row_err(lo_n) > tol and row_err(hi_n) <= tol:
+        while hi_n - lo_n > 1:
+            mid = (lo_n + hi_n) // 2
+            lo_n, hi_n = (lo_n, mid) if row_err(mid) <= tol else (mid, hi_n)
+        terms_for_tol = hi_n
     trunc = {}
     for n in n_terms:
         fx, fy = field(gx, gy, v_dev, FieldParams(n_terms=n))
@@ -924,6 +1017,7 @@ def run_field(
         "grid": {"nx": nx, "ny": ny, "y_min_m": r_min, "y_max_m": p0.gap_m - r_min},
         "v_dev_V": v_dev,
         "max_field_V_per_m": emax,
+        "terms_for_tol": terms_for_tol,
         "mean_field_V_per_m": emean,
         "reference_seconds": ref_s,
         "launches_per_repeat": launches,
@@ -943,73 +1037,100 @@ def plot_case(
     tol: float | None,
     floors: dict[str, float] | None = None,
     xlabel: str = "wall time of the stepping, s (median, bars min-max)",
+    steps_row: bool = False,
 ) -> None:
     """Log-log error against wall time, one subplot per measure, one line per knob.
 
-    Points are labelled with their setting; zero or undefined errors cannot be drawn on a log
-    axis and are left out. Uses the Agg canvas (no pyplot state).
+    Points are labelled with their setting; filled markers meet every criterion of the case,
+    open ones miss one; zero or undefined errors cannot be drawn on a log axis and are left
+    out. ``steps_row`` adds a second row against the number of steps (for cases whose wall
+    time is the per-call overhead). Uses the Agg canvas (no pyplot state).
     """
-    fig = Figure(figsize=(4.4 * len(measures), 4.4), dpi=120)
+    nrow = 2 if steps_row else 1
+    fig = Figure(figsize=(4.4 * len(measures), 4.2 * nrow + 0.6), dpi=120)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(measures), squeeze=False)[0]
+    grid = fig.subplots(nrow, len(measures), squeeze=False)
     knobs = list(dict.fromkeys(r["knob"] for r in rows))
     markers = "osD^v<>ph*"
     handles: dict[str, Any] = {}
-    for ax, (key, label) in zip(axes, measures):
-        for ki, knob in enumerate(knobs):
-            pts = [
-                r
-                for r in rows
-                if r["knob"] == knob
-                and r["errors"].get(key) is not None
-                and np.isfinite(r["errors"][key])
-                and r["errors"][key] > 0
-            ]
-            if not pts:
-                continue
-            t = np.array([r["timing"]["median_s"] for r in pts])
-            lo = t - np.array([r["timing"]["min_s"] for r in pts])
-            hi = np.array([r["timing"]["max_s"] for r in pts]) - t
-            err = np.array([r["errors"][key] for r in pts])
-            colour = f"C{ki % 10}"
-            h = ax.errorbar(
-                t,
-                err,
-                xerr=[lo, hi],
-                marker=markers[ki % len(markers)],
-                color=colour,
-                ms=4,
-                lw=1.0,
-                capsize=2,
-                label=knob,
-            )
-            handles.setdefault(knob, h)
-            for r, tt, ee in zip(pts, t, err):
-                ax.annotate(
-                    r["setting"],
-                    (tt, ee),
-                    textcoords="offset points",
-                    xytext=(3, 3),
-                    fontsize=6,
-                    color=colour,
+    all_t = [r["timing"][k] for r in rows for k in ("min_s", "max_s")]
+    t_lo, t_hi = min(all_t), max(all_t)
+    if t_hi / t_lo < 10.0:  # show at least a decade so the log axis has a labelled tick
+        mid = math.sqrt(t_lo * t_hi)
+        t_lo, t_hi = mid / math.sqrt(10.0), mid * math.sqrt(10.0)
+    for row_i in range(nrow):
+        by_steps = row_i == 1
+        for ax, (key, label) in zip(grid[row_i], measures):
+            for ki, knob in enumerate(knobs):
+                pts = [
+                    r
+                    for r in rows
+                    if r["knob"] == knob
+                    and r["errors"].get(key) is not None
+                    and np.isfinite(r["errors"][key])
+                    and r["errors"][key] > 0
+                ]
+                if not pts:
+                    continue
+                err = np.array([r["errors"][key] for r in pts])
+                colour = f"C{ki % 10}"
+                marker = markers[ki % len(markers)]
+                if by_steps:
+                    x = np.array([float(r["steps"]) for r in pts])
+                    h = ax.plot(x, err, color=colour, lw=1.0, label=knob)[0]
+                else:
+                    x = np.array([r["timing"]["median_s"] for r in pts])
+                    lo = x - np.array([r["timing"]["min_s"] for r in pts])
+                    hi = np.array([r["timing"]["max_s"] for r in pts]) - x
+                    h = ax.errorbar(
+                        x, err, xerr=[lo, hi], color=colour, lw=1.0, capsize=2, label=knob
+                    )
+                handles.setdefault(knob, h)
+                for r, xx, ee in zip(pts, x, err):
+                    ax.plot(
+                        [xx],
+                        [ee],
+                        marker=marker,
+                        ms=5,
+                        color=colour,
+                        markerfacecolor=colour if r.get("meets") else "white",
+                    )
+                    ax.annotate(
+                        r["setting"],
+                        (xx, ee),
+                        textcoords="offset points",
+                        xytext=(3, 3),
+                        fontsize=6,
+                        color=colour,
+                    )
+            if tol is not None:
+                h = ax.axhline(tol, ls="--", color="0.35", lw=0.8)
+                handles.setdefault(f"tolerance {tol:g}", h)
+            if floors and floors.get(key):
+                h = ax.axhline(floors[key], ls=":", color="C3", lw=1.0)
+                handles.setdefault("sensitivity floor (1 nm nudge)", h)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            if by_steps:
+                ax.set_xlabel(
+                    "steps per impact (the cost that scales in a large scene)", fontsize=7
                 )
-        if tol is not None:
-            h = ax.axhline(tol, ls="--", color="0.35", lw=0.8)
-            handles.setdefault(f"tolerance {tol:g}", h)
-        if floors and floors.get(key):
-            h = ax.axhline(floors[key], ls=":", color="C3", lw=1.0)
-            handles.setdefault("sensitivity floor (1 nm nudge)", h)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel, fontsize=7)
-        ax.set_ylabel(label, fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(True, which="both", alpha=0.25)
+            else:
+                ax.set_xlim(t_lo / 1.3, t_hi * 1.3)
+                ax.xaxis.set_minor_formatter(NullFormatter())
+                ax.set_xlabel(xlabel, fontsize=7)
+            ax.set_ylabel(label, fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.grid(True, which="both", alpha=0.25)
     ncol = min(4, max(1, len(handles)))
     fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=ncol, fontsize=7)
-    nrows = math.ceil(len(handles) / ncol)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0.0, 0.04 + 0.045 * nrows, 1.0, 0.95))
+    nleg = math.ceil(len(handles) / ncol)
+    fig.suptitle(
+        title + "\nfilled markers: the setting meets every criterion of the case; open: it "
+        "misses one",
+        fontsize=9,
+    )
+    fig.tight_layout(rect=(0.0, (0.04 + 0.045 * nleg) / nrow, 1.0, 1.0 - 0.05 / nrow))
     fig.savefig(path)
 
 
@@ -1018,6 +1139,32 @@ def plot_case(
 
 def _meets(r: dict[str, Any]) -> str:
     return "yes" if r.get("meets") else "no"
+
+
+def _overhead_dominated(rows: Sequence[dict[str, Any]]) -> bool:
+    """True when the measured times grow far less than the step counts (per-call overhead)."""
+    t = [r["timing"]["median_s"] for r in rows]
+    n = [r["steps"] for r in rows]
+    return max(n) > min(n) and max(t) / min(t) < (max(n) / min(n)) / 3
+
+
+def _impact_pick(rows: Sequence[dict[str, Any]], all_rows: Sequence[dict[str, Any]]) -> str:
+    """The cheapest setting within tolerance: fewest steps when the overhead dominates."""
+    ok = [r for r in rows if r["meets"]]
+    if not ok:
+        return ""
+    if _overhead_dominated(all_rows):
+        b = min(ok, key=lambda r: (r["steps"], r["timing"]["median_s"]))
+        return (
+            f" Cheapest setting within tolerance: {b['precision']} at dt = {b['setting']} of the "
+            f"limit ({b['steps']} steps, {_fmt_s(b['timing']['median_s'])}; chosen by step count "
+            "because the measured times are the per-call overhead, see below)."
+        )
+    b = min(ok, key=lambda r: r["timing"]["median_s"])
+    return (
+        f" Fastest measured setting within tolerance: {b['precision']} at dt = {b['setting']} "
+        f"of the limit ({_fmt_s(b['timing']['median_s'])}, {b['steps']} steps)."
+    )
 
 
 def _head_on_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
@@ -1061,7 +1208,7 @@ def _head_on_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
             ok = [r for r in pr if r["meets"]]
             if ok:
                 per.append(
-                    f"{prec} meets {_pct(tol)} from dt = {ok[0]['setting']} of the limit "
+                    f"{prec}: largest dt tried within {_pct(tol)}: {ok[0]['setting']} of the limit "
                     f"({ok[0]['steps']} steps per impact, worst error "
                     f"{_e(_worst(ok[0], keys))})"
                 )
@@ -1088,12 +1235,7 @@ def _head_on_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
                 )
             else:
                 s += f" At the smallest dt float32 and float64 agree ({_e(wb)}, {_e(wa)})."
-        fast = _fastest(vr)
-        if fast is not None:
-            s += (
-                f" Fastest measured setting within tolerance: {fast['precision']} at dt = "
-                f"{fast['setting']} of the limit ({_fmt_s(fast['timing']['median_s'])})."
-            )
+        s += _impact_pick(vr, rows)
         parts.append(s)
     tmin = min(r["timing"]["median_s"] for r in rows)
     tmax = max(r["timing"]["median_s"] for r in rows)
@@ -1170,7 +1312,7 @@ def _oblique_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
             ok = [r for r in pr if r["meets"]]
             if ok:
                 per.append(
-                    f"{prec} meets {_pct(tol)} on e_n, e_t and omega' from dt = "
+                    f"{prec}: largest dt tried with e_n, e_t and omega' within {_pct(tol)}: "
                     f"{ok[0]['setting']} of the limit ({ok[0]['steps']} steps)"
                 )
             else:
@@ -1192,13 +1334,16 @@ def _oblique_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
             f"{_e(fine['errors']['e_t_nominal'])} and {_e(fine['errors']['omega_nominal'])} "
             "with e = 0.8."
         )
-        fast = _fastest(tr)
-        if fast is not None:
-            s += (
-                f" Fastest measured setting within tolerance: {fast['precision']} at "
-                f"{fast['setting']} of the limit ({_fmt_s(fast['timing']['median_s'])})."
-            )
+        s += _impact_pick(tr, rows)
         parts.append(s)
+    tmin = min(r["timing"]["median_s"] for r in rows)
+    tmax = max(r["timing"]["median_s"] for r in rows)
+    if _overhead_dominated(rows):
+        parts.append(
+            f"One impact takes {_fmt_s(tmin)} to {_fmt_s(tmax)} whatever the dt: the fixed cost "
+            "of one `advance` call for a single particle, so the steps column is the cost that "
+            "matters in a real scene."
+        )
     signs = all(r["values"]["omega"] < 0 for r in rows)
     parts.append(
         "Sign check: every rebound spin is "
@@ -1263,12 +1408,11 @@ def _packing_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
                 _meets(r),
             ]
         )
-    sens = res["sensitivity"]
-    if sens is not None:
+    for k, sens in enumerate(res["sensitivity"]):
         body.append(
             [
                 "sensitivity",
-                "paper dt, 1 nm nudge",
+                f"paper dt, nudge {k + 1}: {sens['what']}",
                 "float64",
                 _g(sens["dt"], 3),
                 _g(sens["dt"] / lim, 3),
@@ -1286,28 +1430,46 @@ def _packing_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
         "(dt, rounding, a nudge), so the errors below measure sensitivity as much as "
         "truncation."
     )
-    floor = None
-    if sens is not None and sens["difference_to_unperturbed"]:
-        d = [v for v in sens["difference_to_unperturbed"].values() if v is not None]
-        floor = max(d) if d else None
-        if floor is not None:
+    floor = res["sensitivity_floor"]
+    names = {
+        "bed_height_m": "bed height",
+        "packing_fraction": "packing fraction",
+        "mean_coordination": "mean coordination",
+        "mean_coordination_bed": "coordination in the bed",
+    }
+    if floor:
+        s += (
+            f" Moving one low particle by 1 nm before the pour ({len(res['sensitivity'])} "
+            "run(s) at the paper's dt in float64) changes the metrics by up to "
+            + ", ".join(f"{_e(v)} ({names[k]})" for k, v in floor.items())
+            + " relative to the unperturbed run: the floor below which a difference says "
+            "nothing about dt or precision."
+        )
+        above = [names[k] for k, v in floor.items() if v > tol]
+        if above:
             s += (
-                f" Moving one particle by 1 nm before the pour changes the metrics by up to "
-                f"{_e(floor)} (relative), which is the floor below which differences say "
-                "nothing about dt or precision."
+                f" For {', '.join(above)} that floor is above the {_pct(tol)} tolerance, so "
+                "meeting the tolerance there is partly luck."
             )
-    s += (
-        f" One contact more or less changes the mean coordination by 2/{n} = {2 / n:.2g}, "
-        "so the coordination columns cannot resolve finer than that."
-    )
+    zref = res["reference"]["values"]["mean_coordination"]
+    if zref and not math.isnan(zref):
+        s += (
+            f" One contact more or less changes the mean coordination by 2/{n} = {2 / n:.2g}, "
+            f"i.e. {_e(2 / n / zref)} of its {zref:.3g}: the coordination errors come in steps "
+            "of that size."
+        )
     ok = [r for r in rows if r["meets"]]
-    s += f" {len(ok)} of {len(rows)} settings are within {_pct(tol)} on all four metrics."
+    s += f" Settings within {_pct(tol)} on all four metrics: {len(ok)} of {len(rows)}."
     fast = _fastest(rows)
     if fast is not None:
         s += (
             f" The fastest of them is {fast['knob']} {fast['setting']} "
-            f"({fast['precision']}, {_fmt_s(fast['timing']['median_s'])})."
+            f"({fast['precision']}, {_fmt_s(fast['timing']['median_s'])})"
         )
+        if floor and any(v > tol for v in floor.values()):
+            s += ", but with the nudge floor above the tolerance that is luck, not accuracy."
+        else:
+            s += "."
     else:
         b = min(rows, key=lambda r: _worst(r, keys))
         s += (
@@ -1319,16 +1481,38 @@ def _packing_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
     ]
     if hp:
         hmax = max(r["errors"]["bed_height_m"] for r in hp)
-        s += f" Bed height alone stays within {_e(hmax)} of the reference for every setting."
-    if floor is not None:
-        below = [r for r in rows if _worst(r, keys) <= floor]
-        if below:
-            s += f" {len(below)} setting(s) differ from the reference by less than the nudge does."
+        s += f" Bed height stays within {100 * hmax:.2g} % of the reference for every setting."
+    if floor:
+        below = [
+            r
+            for r in rows
+            if all(r["errors"][k] is not None and r["errors"][k] <= v for k, v in floor.items())
+        ]
+        s += (
+            f" {len(below)} of {len(rows)} settings differ from the reference by no more than a"
+            " 1 nm nudge does on every metric"
+            + (": " + ", ".join(f"{r['knob']} {r['setting']}" for r in below) if below else "")
+            + "."
+        )
     if not all(r["deterministic"] for r in rows):
         s += " Warning: repeated runs of one setting did not give identical metrics."
     else:
         s += " Repeated runs of each setting gave identical metrics (the engine is deterministic)."
     return _md_table(header, body), s
+
+
+def _share_paper_row(rows: list[dict[str, Any]]) -> None:
+    """Show the paper's run (float64, 1e-8 s, 50 terms, recurrence) in the n_terms line too."""
+    knob = "n_terms, recurrence, float64"
+    paper = next(
+        (r for r in rows if r["knob"] == "dt, float64" and r["setting"] == "paper 1e-8"), None
+    )
+    line = [i for i, r in enumerate(rows) if r["knob"] == knob]
+    if paper is None or not line or any(rows[i]["n_terms"] == 50 for i in line):
+        return
+    cp = dict(paper, knob=knob, setting="50", same_run_as="dt, float64, paper 1e-8")
+    after = [i for i in line if rows[i]["n_terms"] > 50]
+    rows.insert(after[0] if after else line[-1] + 1, cp)
 
 
 def _toner_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
@@ -1381,7 +1565,7 @@ def _toner_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
         body.append(
             [
                 r["knob"],
-                r["setting"],
+                r["setting"] + (" (same run as paper 1e-8)" if "same_run_as" in r else ""),
                 r["precision"],
                 _g(r["dt"], 3),
                 str(r["n_terms"]),
@@ -1399,7 +1583,7 @@ def _toner_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
                 _meets(r),
             ]
         )
-    rows = res["rows"]
+    rows = [r for r in res["rows"] if "same_run_as" not in r]
     gap_um = res["gap_m"] * 1e6
     ok = [r for r in rows if r["meets"]]
     s = (
@@ -1417,13 +1601,20 @@ def _toner_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
     changed = [r for r in rows if r["values"]["fate_changes"]]
     if changed:
         s += (
-            " Fates change for "
-            + ", ".join(
-                f"{r['knob']} = {r['setting']} ({r['precision']}): {r['values']['fate_changes']}"
+            " Fates change (reference -> setting) for "
+            + "; ".join(
+                f"{r['knob']} = {r['setting']}: "
+                + ", ".join(f"{c} x {k}" for k, c in r["values"]["fate_transitions"].items())
                 for r in changed
             )
             + "."
         )
+        edge = max(r["values"]["changed_max_edge_distance_m"] for r in changed)
+        if edge < 1e-6:
+            s += (
+                f" Every toner whose fate changed ends within {edge * 1e6:.3g} um of the image "
+                "edge |x| = b, where a shift that small decides between developed and not."
+            )
     else:
         s += " No setting changes the fate of any toner."
     worst = max(rows, key=lambda r: r["values"]["max_dx_m"])
@@ -1431,7 +1622,7 @@ def _toner_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
         f" The largest landing-x difference is {worst['values']['max_dx_m'] * 1e6:.3g} um "
         f"({worst['knob']} = {worst['setting']}, {worst['precision']})."
     )
-    terms = [r for r in rows if r["knob"].startswith("n_terms")]
+    terms = [r for r in res["rows"] if r["knob"].startswith("n_terms")]
     if terms:
         by_method: dict[str, list[dict[str, Any]]] = {}
         for r in terms:
@@ -1500,13 +1691,20 @@ def _field_md(res: dict[str, Any], tol: float) -> tuple[str, str]:
         )
     else:
         b = min(rows, key=lambda r: r["errors"]["max_rel"])
+        at_n = [r["errors"]["max_rel"] for r in rows if r["n_terms"] == b["n_terms"]]
+        every = max(at_n) <= 1.01 * min(at_n)
         s += (
             f" No setting reaches {_pct(tol)} in the max error: the best is "
-            f"{_e(b['errors']['max_rel'])} ({b['method']}, {b['precision']}, {b['n_terms']} "
-            f"terms), and truncation alone accounts for "
-            f"{_e(b['values']['truncation_alone_max_rel'])}: near the OPC the series converges "
-            "like exp(-n pi y / L), so a toner centre at y = 2.5 um needs several hundred terms."
+            f"{_e(b['errors']['max_rel'])} at {b['n_terms']} terms ("
+            + ("every method and precision" if every else f"{b['method']}, {b['precision']}")
+            + f"), of which truncation alone is {_e(b['values']['truncation_alone_max_rel'])}:"
+            " near the OPC the series converges like exp(-n pi y / L)."
         )
+        if res.get("terms_for_tol"):
+            s += (
+                f" The float64 sum needs about {res['terms_for_tol']} terms for a max error of "
+                f"{_pct(tol)} at y = {res['grid']['y_min_m'] * 1e6:g} um."
+            )
     mean_ok = sorted(
         (r for r in rows if r["errors"]["mean_rel"] <= tol), key=lambda r: r["n_terms"]
     )
@@ -1552,13 +1750,11 @@ def _plan(quick: bool) -> dict[str, Any]:
                 ("hertz", "float32", (0.02,)),
                 ("hertz_e08", "float64", (0.02,)),
             ],
-            "oblique": {"fracs": (0.1,), "precisions": ("float64",), "angles": (60.0, 75.0)},
-            "packing": {"fracs": (), "paper": ("float64",), "end_time": 0.1, "sens": True},
+            "oblique": {"plan": [("float64", (0.1,))], "angles": (60.0, 75.0)},
+            "packing": {"dt": {"float64": ("paper",)}, "end_time": 0.1, "sens": 1},
             "toner": {
-                "fracs": (),
-                "dt_precisions": ("float64",),
-                "n_terms": (10,),
-                "methods": ("recurrence",),
+                "dt": {"float64": ("paper",)},
+                "n_terms": {"recurrence": (10,)},
                 "end_time": 1e-4,
             },
             "field": {
@@ -1571,16 +1767,19 @@ def _plan(quick: bool) -> dict[str, Any]:
             },
         }
     fr = (0.5, 0.2, 0.1, 0.05, 0.02)
+    fr32 = (0.5, 0.02)  # float32 at the ends of the dt range (time budget; see the report)
     both = ("float64", "float32")
+    # scenes: dt as fractions of the limit or the paper's dt; float32 without 0.2 (budget)
+    dt_sets = {"float64": (0.5, "paper", 0.2, 0.1), "float32": (0.5, "paper", 0.1)}
     return {
-        "head_on": [(v, p, fr) for p in both for v in HEAD_ON_VARIANTS],
-        "oblique": {"fracs": fr, "precisions": both, "angles": (60.0, 75.0)},
-        "packing": {"fracs": (0.5, 0.2, 0.1), "paper": both, "end_time": None, "sens": True},
+        "head_on": [(v, "float64", fr) for v in HEAD_ON_VARIANTS]
+        + [(v, "float32", fr32) for v in HEAD_ON_VARIANTS],
+        "oblique": {"plan": [("float64", fr), ("float32", fr32)], "angles": (60.0, 75.0)},
+        "packing": {"dt": dt_sets, "end_time": None, "sens": 3},
         "toner": {
-            "fracs": (0.5, 0.2, 0.1),
-            "dt_precisions": both,
-            "n_terms": (10, 25, 50, 100),
-            "methods": ("direct", "recurrence"),
+            "dt": dt_sets,
+            # direct evaluation at 100 terms costs ~10 s a run; case 5 times it
+            "n_terms": {"direct": (10, 25, 50), "recurrence": (10, 25, 50, 100)},
             "end_time": None,
         },
         "field": {
@@ -1642,7 +1841,6 @@ def main(argv: list[str] | None = None) -> int:
     }
     md: list[str] = []
     plots: dict[str, str] = {}
-    status = 0
     try:
         if "head_on" in only:
             _log("case 1: head-on impacts")
@@ -1664,6 +1862,7 @@ def main(argv: list[str] | None = None) -> int:
                     ("restitution", "rebound speed ratio, relative error"),
                 ],
                 tol,
+                steps_row=True,
             )
             table, text = _head_on_md(rows, tol)
             md += [
@@ -1679,7 +1878,8 @@ def main(argv: list[str] | None = None) -> int:
                 "delta_max = v sqrt(m*/K). Measured one step per call (overlap zero crossings "
                 "interpolated linearly, largest overlap of the step samples, rebound from the "
                 "velocities after separation); the time is one `advance(steps)` call for the "
-                "whole impact from a reset.",
+                "whole impact from a reset. float32 runs at the largest and smallest dt only "
+                "(every dt is compiled anew, which dominates the report's run time).",
                 "",
                 table,
                 "",
@@ -1691,7 +1891,7 @@ def main(argv: list[str] | None = None) -> int:
         if "oblique" in only:
             _log("case 2: oblique impacts")
             o = plan["oblique"]
-            rows = run_oblique(o["fracs"], o["precisions"], o["angles"], repeats, tol)
+            rows = run_oblique(o["plan"], o["angles"], repeats, tol)
             slide = {
                 f"{a:g}": oblique_reference(a, E_DAMPED)["slides_throughout"] for a in o["angles"]
             }
@@ -1707,6 +1907,7 @@ def main(argv: list[str] | None = None) -> int:
                     ("omega", "rebound spin, relative error"),
                 ],
                 tol,
+                steps_row=True,
             )
             table, text = _oblique_md(rows, tol)
             md += [
@@ -1722,7 +1923,8 @@ def main(argv: list[str] | None = None) -> int:
                 + ". Reference: rigid-body Coulomb impulse e_t = 1 - mu (1+e)/tan(theta), "
                 "omega' = -5/2 mu (1+e) V cos(theta)/R (omega counter-clockwise positive), "
                 "with the measured e_n and with e = 0.8. The tolerance column uses e_n vs 0.8 "
-                "and e_t, omega' with the measured e_n.",
+                "and e_t, omega' with the measured e_n. float32 runs at the largest and smallest "
+                "dt only (time budget).",
                 "",
                 table,
                 "",
@@ -1736,22 +1938,19 @@ def main(argv: list[str] | None = None) -> int:
             pk = plan["packing"]
             lim = dt_limit(PACKING)
             settings = [
-                (f"dt, {p}", f"{f:g} limit", f * lim, p)
-                for p in ("float64", "float32")
-                for f in pk["fracs"]
+                (f"dt, {p}", "paper 2.5e-6", PAPER_PACKING_DT, p)
+                if f == "paper"
+                else (f"dt, {p}", f"{f:g} limit", f * lim, p)
+                for p, fs in pk["dt"].items()
+                for f in fs
             ]
-            settings += [(f"dt, {p}", "paper 2.5e-6", PAPER_PACKING_DT, p) for p in pk["paper"]]
             settings.sort(key=lambda s: (s[3] != "float64", -s[2]))
             res = run_packing(
                 settings, PAPER_PACKING_DT / 10, repeats, tol, pk["end_time"], pk["sens"]
             )
             data["cases"]["packing"] = res
             plots["packing"] = "packing.png"
-            floors = None
-            if res["sensitivity"] and res["sensitivity"]["difference_to_unperturbed"]:
-                floors = {
-                    k: v for k, v in res["sensitivity"]["difference_to_unperturbed"].items() if v
-                }
+            floors = {k: v for k, v in res["sensitivity_floor"].items() if v}
             plot_case(
                 out / plots["packing"],
                 "Packing scene against float64 at dt = 2.5e-7 s (labels: dt setting)",
@@ -1792,15 +1991,17 @@ def main(argv: list[str] | None = None) -> int:
                     "forces.electrostatic.periods=null",
                     f"simulation.end_time={tp['end_time']!r}",
                 ]
-            dts = sorted([PAPER_TONER_DT, *(f * lim for f in tp["fracs"])], reverse=True)
             tsettings = []
-            for p in tp["dt_precisions"]:
+            for p, fs in tp["dt"].items():
+                dts = sorted(
+                    (PAPER_TONER_DT if f == "paper" else f * lim for f in fs), reverse=True
+                )
                 for d in dts:
                     lab = "paper 1e-8" if d == PAPER_TONER_DT else f"{d / lim:.2g} limit"
                     tsettings.append((f"dt, {p}", lab, [f"simulation.dt={d!r}"], p))
-            for m in tp["methods"]:
-                for n in tp["n_terms"]:
-                    if m == "recurrence" and n == 50 and "float64" in tp["dt_precisions"]:
+            for m, terms in tp["n_terms"].items():
+                for n in terms:
+                    if m == "recurrence" and n == 50 and "paper" in tp["dt"].get("float64", ()):
                         continue  # the paper's setting, already in the dt line
                     tsettings.append(
                         (
@@ -1815,6 +2016,7 @@ def main(argv: list[str] | None = None) -> int:
                     )
             ref_ov = [f"simulation.dt={PAPER_TONER_DT / 10!r}", "forces.electrostatic.n_terms=200"]
             res = run_toner(tsettings, ref_ov, repeats, tol, extra)
+            _share_paper_row(res["rows"])
             data["cases"]["toner"] = res
             plots["toner"] = "toner.png"
             plot_case(
@@ -1839,8 +2041,9 @@ def main(argv: list[str] | None = None) -> int:
                 "the toner that landed in both runs; developed = on the OPC in the image area "
                 "at the end (`taichi_dem.toner.development_summary`); a fate is developed, fog, "
                 "on the roll, in flight or lost. The n_terms lines run at the paper's dt "
-                "(1e-8 s) in float64; the paper's setting (50 terms, recurrence) is in the dt "
-                "line.",
+                "(1e-8 s) in float64; the paper's setting (50 terms, recurrence) is one run "
+                "shown in both lines. Direct evaluation is run up to 50 terms (at 100 terms one "
+                "run takes ~10 s; case 5 times the field func alone).",
                 "",
                 table,
                 "",
@@ -1892,8 +2095,7 @@ def main(argv: list[str] | None = None) -> int:
                 "**What this means.** " + text,
                 "",
             ]
-    except Exception as exc:  # write what was measured before failing
-        status = 1
+    except Exception as exc:  # write what was measured before failing, then re-raise
         _log(f"failed: {type(exc).__name__}: {exc}")
         md += [f"**The report stopped early: {type(exc).__name__}: {exc}**", ""]
         data["error"] = f"{type(exc).__name__}: {exc}"
@@ -1914,9 +2116,13 @@ def main(argv: list[str] | None = None) -> int:
             "Wall time is the stepping only: the median of the timed runs with (min-max). "
             "Impacts: one Simulation per setting, compiled by the step-by-step measurement "
             "run, reset to its initial state with `set_state` (exact once the bodies are apart) "
-            "and timed as one `advance(steps)` call for the whole impact. Scenes: a fresh "
-            "Simulation per timed run, `advance(1)` first (compile or kernel-cache load, not "
-            "timed), then the remaining steps in one `advance` call. Field: the kernel's first "
+            "and timed as one `advance(steps)` call for the whole impact. Scenes: one "
+            "Simulation per setting (built in a freshly reset Taichi runtime, so that a rerun "
+            "of the report loads its kernels from Taichi's offline cache); every Taichi field "
+            "of its engine is copied before the first step and restored before each timed run, "
+            "which must reproduce the first run bit for bit (checked); `advance(1)` first "
+            "(the first run compiles there; not timed), then the remaining steps in one "
+            "`advance` call. Field: the kernel's first "
             "launch compiles, then launches are timed. dt fractions are of the scene's "
             "contact stability limit `sim.limit.dt_limit`. Other processes share this machine, "
             "so the timings are noisy.",
@@ -1925,7 +2131,7 @@ def main(argv: list[str] | None = None) -> int:
         (out / "report.md").write_text("\n".join(head + md))
         (out / "report.json").write_text(json.dumps(_clean(data), indent=1, allow_nan=False))
         _log(f"written {out / 'report.md'}, report.json and {len(plots)} plot(s); {total:.0f} s")
-    return status
+    return 0
 
 
 def _clean(o: Any) -> Any:
