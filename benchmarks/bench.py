@@ -16,7 +16,6 @@ Rows:
 Timing is wall-clock with time.perf_counter after a warm-up call that compiles the kernels.
 """
 
-
 import argparse
 import resource
 import time

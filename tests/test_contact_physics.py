@@ -29,7 +29,10 @@ def two_body(v: float, dt: float, steps: int, **sections) -> Simulation:
 
 def impact_history(sim: Simulation, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
     """Overlap and relative velocity after every step, stepping one step per launch."""
-    overlaps, vrel = [], []
+    x = sim.engine.x.to_numpy()
+    v = sim.engine.v.to_numpy()
+    overlaps = [2 * R - abs(x[1, 0] - x[0, 0])]  # before the first step (no contact yet)
+    vrel = [v[0, 0] - v[1, 0]]
     for _ in range(max_steps):
         sim.advance(1)
         x = sim.engine.x.to_numpy()
@@ -281,8 +284,14 @@ def test_segment_wall_contact():
     x0 = -0.03
     y0 = -x0 * math.tan(ang) + R / ny + 1e-6
     items = [{"x": x0, "y": y0, "radius": R}, {"x": 0.2, "y": 0.0, "radius": R}]
-    s = scene(items, 2e-6, 1, walls=[seg], forces={"gravity": [0.0, -g]},
-              friction={"glass/glass": 0.0, "glass/wall": 0.0})
+    s = scene(
+        items,
+        2e-6,
+        1,
+        walls=[seg],
+        forces={"gravity": [0.0, -g]},
+        friction={"glass/glass": 0.0, "glass/wall": 0.0},
+    )
     sim = Simulation(s)
     left_at = None
     for _ in range(1000):
