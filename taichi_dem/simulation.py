@@ -433,28 +433,7 @@ class Simulation:
                 f"most contact.max_capacity = {self.scene.contact.max_capacity}; raise it"
             )
         cap_old = self.capacity
-        keep = {
-            k: getattr(old, k).to_numpy()
-            for k in (
-                "x",
-                "v",
-                "w",
-                "x_ref",
-                "wall_en",
-                "wall_es",
-                "wall_first_t",
-                "wall_first_x",
-                "old_count",
-                "old_j",
-                "old_en",
-                "old_es",
-                "flags",
-            )
-        }
-        self._build_engine(new_cap)
-        self._upload_initial()
-        e = self.engine
-        for k in (
+        per_particle = (
             "x",
             "v",
             "w",
@@ -464,9 +443,15 @@ class Simulation:
             "wall_first_t",
             "wall_first_x",
             "old_count",
-        ):
+        )  # copied as they are
+        per_slot = ("old_j", "old_en", "old_es")  # padded to the new capacity
+        keep = {k: getattr(old, k).to_numpy() for k in (*per_particle, *per_slot, "flags")}
+        self._build_engine(new_cap)
+        self._upload_initial()
+        e = self.engine
+        for k in per_particle:
             getattr(e, k).from_numpy(keep[k])
-        for k in ("old_j", "old_en", "old_es"):
+        for k in per_slot:
             arr = np.zeros((self.n, new_cap), dtype=keep[k].dtype)
             arr[:, :cap_old] = keep[k]
             getattr(e, k).from_numpy(arr)

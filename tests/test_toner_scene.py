@@ -18,6 +18,20 @@ ROOT = Path(__file__).resolve().parent.parent
 TONER = ROOT / "configs" / "toner.yaml"
 
 
+def uniform_field_toner(v: float) -> list[str]:
+    """Overrides: one toner (r = 4 um, Q/M 0.02 C/kg) at y = 190 um, V_ch = 0 and a constant
+    roll voltage v (V), so the field is the uniform part E = -v/h alone."""
+    return [
+        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
+        "[{x: 0.0, y: 1.9e-4, radius: 4.0e-6}]}]",
+        "forces.electrostatic.v_charge=0.0",
+        f"forces.electrostatic.v_high={v}",
+        f"forces.electrostatic.v_low={v}",
+        "forces.electrostatic.periods=null",
+        "simulation.steps=1",
+    ]
+
+
 def test_charged_particle_in_uniform_field():
     """A single charged toner in the uniform part of the field alone (V_ch = 0, constant roll
     voltage V) follows y = y0 + q E t^2 / (2 m) with E = -V/h, until it meets the OPC at
@@ -27,15 +41,7 @@ def test_charged_particle_in_uniform_field():
     below 1e-3 here.
     """
     r, h, v = 4e-6, 200e-6, 1200.0
-    over = [
-        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
-        "[{x: 0.0, y: 1.9e-4, radius: 4.0e-6}]}]",
-        "forces.electrostatic.v_charge=0.0",
-        f"forces.electrostatic.v_high={v}",
-        f"forces.electrostatic.v_low={v}",
-        "forces.electrostatic.periods=null",
-        "simulation.steps=1",
-    ]
+    over = uniform_field_toner(v)
     sim = Simulation(TONER, overrides=over)
     a = 0.02 * v / h  # q E / m, m/s^2, towards the OPC
     y0 = 1.9e-4
@@ -155,16 +161,7 @@ def test_stokes_drag_terminal_velocity():
     tau = m / (6 pi mu r) = 0.22 ms for r = 4 um.
     """
     r, h, v, mu = 4e-6, 200e-6, 4.0, 1.81e-5
-    over = [
-        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
-        "[{x: 0.0, y: 1.9e-4, radius: 4.0e-6}]}]",
-        "forces.electrostatic.v_charge=0.0",
-        f"forces.electrostatic.v_high={v}",
-        f"forces.electrostatic.v_low={v}",
-        "forces.electrostatic.periods=null",
-        "simulation.steps=1",
-        f"forces.drag={{air_viscosity: {mu}}}",
-    ]
+    over = [*uniform_field_toner(v), f"forces.drag={{air_viscosity: {mu}}}"]
     sim = Simulation(TONER, overrides=over)
     m = 4 / 3 * math.pi * r**3 * 1100.0
     tau = m / (6 * math.pi * mu * r)
