@@ -78,8 +78,8 @@ class Engine:
         self.mu = ti.field(real, (nm, nm))
         self.ks_ratio = ti.field(real, (nm, nm))
         self.ks_sqrt = ti.field(real, (nm, nm))
-        # --- walls: kind 0 half-plane (a = point, b = inward normal), 1 segment (a, b ends)
-        self.wall_kind = ti.field(ti.i32, nw)
+        # --- walls (kinds are compile-time: spec['wall_kinds']): half-plane a = point,
+        #     b = inward normal; segment a, b = ends
         self.wall_a = ti.Vector.field(2, real, nw)
         self.wall_b = ti.Vector.field(2, real, nw)
         self.wall_mat = ti.field(ti.i32, nw)

@@ -183,6 +183,32 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
+def _largest_dt_per_precision(
+    rows: list[dict[str, Any]],
+    keys: list[str],
+    tol: float,
+    what: str,
+    detail: Callable[[dict[str, Any], list[str]], str],
+) -> list[str]:
+    """Per precision: the largest dt fraction whose row meets the tolerance, or the best miss."""
+    per = []
+    for prec in dict.fromkeys(r["precision"] for r in rows):
+        pr = sorted((r for r in rows if r["precision"] == prec), key=lambda r: -r["dt_frac"])
+        ok = [r for r in pr if r["meets"]]
+        if ok:
+            per.append(
+                f"{prec}: largest dt tried {what} {_pct(tol)}: {ok[0]['setting']} of the limit "
+                f"({detail(ok[0], keys)})"
+            )
+        else:
+            b = min(pr, key=lambda r: _worst(r, keys))
+            per.append(
+                f"{prec} misses {_pct(tol)} at every dt tried (best {_e(_worst(b, keys))} "
+                f"at {b['setting']})"
+            )
+    return per
+
+
 def _worst(row: dict[str, Any], keys: Sequence[str]) -> float:
     vals = [row["errors"][k] for k in keys if row["errors"].get(k) is not None]
     return max(vals) if vals else math.nan
@@ -1202,22 +1228,13 @@ def _head_on_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
         vr = [r for r in rows if r["variant"] == var]
         keys = [k for k in ("t_c", "delta_max", "restitution") if vr[0]["errors"][k] is not None]
         s = f"*{vr[0]['variant_label']}* ({', '.join(keys)}): "
-        per = []
-        for prec in dict.fromkeys(r["precision"] for r in vr):
-            pr = sorted((r for r in vr if r["precision"] == prec), key=lambda r: -r["dt_frac"])
-            ok = [r for r in pr if r["meets"]]
-            if ok:
-                per.append(
-                    f"{prec}: largest dt tried within {_pct(tol)}: {ok[0]['setting']} of the limit "
-                    f"({ok[0]['steps']} steps per impact, worst error "
-                    f"{_e(_worst(ok[0], keys))})"
-                )
-            else:
-                b = min(pr, key=lambda r: _worst(r, keys))
-                per.append(
-                    f"{prec} misses {_pct(tol)} at every dt tried (best {_e(_worst(b, keys))}"
-                    f" at {b['setting']})"
-                )
+        per = _largest_dt_per_precision(
+            vr,
+            keys,
+            tol,
+            "within",
+            lambda r, k: f"{r['steps']} steps per impact, worst error {_e(_worst(r, k))}",
+        )
         s += "; ".join(per) + "."
         f64 = [r for r in vr if r["precision"] == "float64"]
         p = _order(f64, keys[0])
@@ -1306,21 +1323,9 @@ def _oblique_md(rows: list[dict[str, Any]], tol: float) -> tuple[str, str]:
             f"*{th:g} deg* (rigid-body e_t = {ref['e_t']:.4f}, omega' = {ref['omega']:.2f} "
             f"rad/s at e = 0.8): "
         )
-        per = []
-        for prec in dict.fromkeys(r["precision"] for r in tr):
-            pr = sorted((r for r in tr if r["precision"] == prec), key=lambda r: -r["dt_frac"])
-            ok = [r for r in pr if r["meets"]]
-            if ok:
-                per.append(
-                    f"{prec}: largest dt tried with e_n, e_t and omega' within {_pct(tol)}: "
-                    f"{ok[0]['setting']} of the limit ({ok[0]['steps']} steps)"
-                )
-            else:
-                b = min(pr, key=lambda r: _worst(r, keys))
-                per.append(
-                    f"{prec} misses {_pct(tol)} at every dt tried (best {_e(_worst(b, keys))} "
-                    f"at {b['setting']})"
-                )
+        per = _largest_dt_per_precision(
+            tr, keys, tol, "with e_n, e_t and omega' within", lambda r, k: f"{r['steps']} steps"
+        )
         s += "; ".join(per) + "."
         ens = [r["values"]["e_n"] for r in tr]
         s += (

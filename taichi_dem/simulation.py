@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -362,7 +361,6 @@ class Simulation:
             else:
                 e.wall_a[k] = w.p0
                 e.wall_b[k] = w.p1
-            e.wall_kind[k] = 0 if w.kind == "halfplane" else 1
             e.wall_mat[k] = self.tables.names.index(w.material)
 
     # ------------------------------------------------------------------ stepping
@@ -575,10 +573,3 @@ class Simulation:
         e.x.from_numpy(xv.astype(real))
         e.v.from_numpy(vv.astype(real))
         e.flags[eng.FLAG_REBUILD] = 1
-
-
-def timed_advance(sim: Simulation, nsteps: int) -> float:
-    """Advance and return the wall time in s (helper for benchmarks)."""
-    t0 = time.perf_counter()
-    sim.advance(nsteps)
-    return time.perf_counter() - t0
