@@ -25,7 +25,9 @@ import numpy as np
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays
 
-FORMAT = 2
+FORMAT = 3  # 3: float32 positions in local frames (org + kin)
+#: formats read: 2 (absolute positions, org taken as 0) and 3
+READABLE = (2, 3)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 
 
@@ -82,8 +84,15 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
             parts = {k[len("particles__") :]: z[k] for k in z.files if k.startswith("particles__")}
     except (OSError, ValueError, KeyError) as exc:
         raise SceneError("--resume", f"{str(path)!r} is not a readable checkpoint: {exc}") from None
-    if meta.get("format") != FORMAT:
-        raise SceneError("--resume", f"{str(path)!r}: checkpoint format {meta.get('format')}")
+    if meta.get("format") not in READABLE:
+        raise SceneError(
+            "--resume",
+            f"{str(path)!r}: checkpoint format {meta.get('format')}; this version reads "
+            f"formats {', '.join(map(str, READABLE))} (rerun the scene to write one)",
+        )
+    if "org" not in state and "kin" in state:
+        # format 2: positions absolute, i.e. every particle in the frame at lattice point 0
+        state["org"] = np.zeros((len(state["kin"]), 2), dtype=np.int32)
     particles = ParticleArrays(
         **{f.name: parts[f.name] for f in dataclasses.fields(ParticleArrays)}
     )

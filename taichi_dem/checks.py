@@ -54,27 +54,33 @@ def close_pairs(
 
 
 def check_particles(scene: SceneConfig, p: ParticleArrays, walls: WallSet) -> None:
-    """Refuse overlapping particles and particles outside or overlapping the walls."""
+    """Refuse particles that overlap each other or a wall deeper than
+    contact.max_overlap_ratio of R* at the start (the overlap the time step is sized for), and
+    particles on the wrong side of a wall. Shallower overlaps, such as those of a settled
+    packing read from a file, are contacts and start with zero tangential history."""
     pos = np.stack([p.x, p.y], axis=1)
+    ratio = scene.contact.max_overlap_ratio
     period = None
     if scene.domain.periodic_x:
         period = scene.domain.xmax - scene.domain.xmin  # type: ignore[operator]
     if p.n > 1:
         i, j, gap = close_pairs(pos, p.radius, period)
-        bad = np.nonzero(gap < -1e-6 * (p.radius[i] + p.radius[j]))[0]
+        r_star = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j])
+        bad = np.nonzero(gap < -ratio * r_star)[0]
         if bad.size:
             k = bad[np.argmin(gap[bad])]
             a, b = int(min(i[k], j[k])), int(max(i[k], j[k]))
             raise SceneError(
                 "particles",
                 f"particles {a} and {b} overlap by {-gap[k]:.3g} m at the start (centres "
-                f"{tuple(pos[a])} and {tuple(pos[b])}, radii {p.radius[a]:g} and "
-                f"{p.radius[b]:g}); separate them",
+                f"({pos[a, 0]:g}, {pos[a, 1]:g}) and ({pos[b, 0]:g}, {pos[b, 1]:g}), radii "
+                f"{p.radius[a]:g} and {p.radius[b]:g}), deeper than contact.max_overlap_ratio "
+                f"= {ratio:g} of R*; separate them",
             )
     if walls.n:
         dist = walls.gap(pos) - p.radius[:, None]
         for k in range(walls.n):
-            bad = np.nonzero(dist[:, k] < -1e-6 * p.radius)[0]
+            bad = np.nonzero(dist[:, k] < -ratio * p.radius)[0]
             if bad.size:
                 q = int(bad[0])
                 kind = "halfplane" if walls.kind[k] == 0 else "segment"
@@ -82,7 +88,8 @@ def check_particles(scene: SceneConfig, p: ParticleArrays, walls: WallSet) -> No
                     "particles",
                     f"particle {q} at ({p.x[q]:g}, {p.y[q]:g}) with radius {p.radius[q]:g} m is "
                     f"outside or inside the wall {walls.labels[k]} ({kind}) by "
-                    f"{-dist[q, k]:.3g} m; move it to the free side",
+                    f"{-dist[q, k]:.3g} m (more than contact.max_overlap_ratio = {ratio:g} of "
+                    f"its radius); move it to the free side",
                 )
 
 

@@ -41,7 +41,7 @@ warnings.filterwarnings(
 CPU_BLOCK = 512
 
 ARGS = (
-    "kin", "acc", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
+    "kin", "org", "acc", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
     "prop", "mat", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
     "cells", "pcell", "tiles", "xr", "xi", "xv",
 )  # fmt: skip
@@ -63,6 +63,7 @@ class Engine:
         KIN, ACC, V2, V22, W4 = vec(5), vec(3), vec(2), vec(2, ndim=2), vec(4)
         H1 = vec(c.n_slots)
         WI = vec(4, ti.i32)
+        IV2 = vec(2, ti.i32)
         R1 = nd(dtype=real, ndim=1)
         I1 = nd(dtype=ti.i32, ndim=1)
         law, part, integ = c.contact, c.partition, c.integrator
@@ -115,7 +116,7 @@ class Engine:
                 slot = i * cap + k
                 j = d.nb[slot]
                 kj, pj = d.kin[j], d.prop[j]
-                dvec = part.min_image(d, ti.Vector([kj[0], kj[1]]) - xi)
+                dvec = part.sep(d, i, xi, j, ti.Vector([kj[0], kj[1]]))
                 dist = dvec.norm()
                 rj = pj[0]
                 delta = ri + rj - dist  # Eq. 3
@@ -155,12 +156,12 @@ class Engine:
             d.acc[i] = ti.Vector([a[0] + fi[0], a[1] + fi[1], a[2] + ti_])
 
         @ti.func
-        def wall_contact_geometry(d: ti.template(), k, xi):
-            """(gap m, unit normal towards the wall, polyline group) of listed wall k."""
-            wg = d.wall_geom[k]
-            info = d.wall_info[k]
-            gap, n = W.wall_gap(info[0], ti.Vector([wg[0], wg[1]]), ti.Vector([wg[2], wg[3]]), xi)
-            return gap, n, info[3]
+        def wall_contact_geometry(d: ti.template(), i, k, xi):
+            """(gap m, unit normal towards the wall, polyline group) of listed wall k and
+            particle i at frame position xi."""
+            kind, a, b = part.wall_in_frame(d, i, k)
+            gap, n = W.wall_gap(kind, a, b, xi)
+            return gap, n, d.wall_info[k][3]
 
         @ti.func
         def shadowed(d: ti.template(), i, m, gap, n, group, xi):
@@ -172,7 +173,7 @@ class Engine:
             if group >= 0:
                 for m2 in range(d.wlc[i]):
                     if m2 != m:
-                        gap2, n2, g2 = wall_contact_geometry(d, d.wl[i * wcap + m2], xi)
+                        gap2, n2, g2 = wall_contact_geometry(d, i, d.wl[i * wcap + m2], xi)
                         if g2 == group and n.dot(n2) > 0.7071:
                             if gap2 < gap or (gap2 == gap and m2 < m):
                                 hidden = True
@@ -193,7 +194,7 @@ class Engine:
                 slot = i * wcap + m
                 k = d.wl[slot]
                 info = d.wall_info[k]
-                gap, n, group = wall_contact_geometry(d, k, xi)
+                gap, n, group = wall_contact_geometry(d, i, k, xi)
                 delta = ri - gap
                 touching = delta > 0.0
                 if touching:
@@ -206,7 +207,8 @@ class Engine:
                         dus = (vi.dot(t) + ri * wi) * dt
                     if info[2] >= 0:
                         if d.first[i, info[2]][0] < 0.0:
-                            d.first[i, info[2]] = ti.Vector([time, xi[0]])
+                            xa = part.absolute(d, i, xi)
+                            d.first[i, info[2]] = ti.Vector([time, xa[0]])
                     g = Geom(
                         delta=delta, dun=dun, dus=dus, dth=wi * dt, r_star=ri, m_star=pi[1],
                         dt=dt, kind=1, row=((nm + d.mat[i]) * nm + info[1]) * n_col, i=i, j=-1,
@@ -234,10 +236,17 @@ class Engine:
                 fw, tw = wall_pass(d, i, ki, pi, time)
                 fv += fw
                 tq += tw
-            for fo in ti.static(forces):
-                fv += fo.force(d, i, ki, pi, time)
+            if ti.static(len(forces) > 0):
+                ka = ki  # the body forces see absolute positions
+                if ti.static(part.local):
+                    xa = part.absolute(d, i, ti.Vector([ki[0], ki[1]]))
+                    ka = ti.Vector([xa[0], xa[1], ki[2], ki[3], ki[4]])
+                for fo in ti.static(forces):
+                    fv += fo.force(d, i, ka, pi, time)
             x = integ.step(d, i, ki, pi, fv, tq, s)
-            dr = part.min_image(d, x - xref)
+            dr = x - xref  # local frame: the frame moves only at table builds
+            if ti.static(not part.local):
+                dr = part.min_image(d, dr)
             if dr.dot(dr) > d.prm[ti.static(L.p_half_skin_sq)]:
                 d.flags[F_REBUILD] = 1  # plain store, no contended atomic per particle
 
@@ -324,7 +333,7 @@ class Engine:
         @ti.kernel
         def run_fused(
             nsteps: ti.i32, step0: ti.i64,
-            kin: KIN, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
@@ -332,7 +341,7 @@ class Engine:
             """Advance up to nsteps steps on one thread; returns the steps completed."""
             return fused_body(
                 bundle(
-                    kin=kin, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
@@ -343,7 +352,7 @@ class Engine:
 
         @ti.kernel
         def rebuild_parallel(
-            kin: KIN, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
@@ -351,7 +360,7 @@ class Engine:
             """Rebuild the tables with parallel loops (see rebuild_body)."""
             rebuild_body(
                 bundle(
-                    kin=kin, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
@@ -360,7 +369,7 @@ class Engine:
 
         @ti.kernel
         def cells_from_xref(
-            kin: KIN, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
@@ -368,7 +377,7 @@ class Engine:
             """The cell lists of the last table build (after a state was restored)."""
             part.cells_of_last_build(
                 bundle(
-                    kin=kin, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
@@ -378,7 +387,7 @@ class Engine:
         @ti.kernel
         def step_parallel(
             step: ti.i64, s: ti.i32,
-            kin: KIN, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
@@ -386,7 +395,7 @@ class Engine:
             """One step (after any due rebuild) with parallel loops; see parallel_body."""
             return parallel_body(
                 bundle(
-                    kin=kin, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
@@ -415,18 +424,15 @@ class Engine:
                     if d.nbh[i * cap + k][0] != 0.0:
                         j = d.nb[i * cap + k]
                         rj = d.prop[j][0]
-                        dv = part.min_image(d, part.pos(d, j) - xi)
+                        dv = part.sep(d, i, xi, j, part.pos(d, j))
                         npair += 1
                         wmax = ti.max(wmax, (ri + rj - dv.norm()) / ti.min(ri, rj))
                 if ti.static(has_walls):
                     for m in range(d.wlc[i]):
                         if d.wlh[i * wcap + m][0] != 0.0:
                             kw = d.wl[i * wcap + m]
-                            wg = d.wall_geom[kw]
-                            gap, _n = W.wall_gap(
-                                d.wall_info[kw][0], ti.Vector([wg[0], wg[1]]),
-                                ti.Vector([wg[2], wg[3]]), xi,
-                            )  # fmt: skip
+                            kind, a, b = part.wall_in_frame(d, i, kw)
+                            gap, _n = W.wall_gap(kind, a, b, xi)
                             nwall += 1
                             wmax = ti.max(wmax, (ri - gap) / ri)
                 coord[i] = npair + nwall
@@ -442,13 +448,13 @@ class Engine:
 
         @ti.kernel
         def diagnostics(
-            kin: KIN, nbc: I1, nb: I1, nbh: H1, wlc: I1, wl: I1, wlh: H1, prop: KIN,
+            kin: KIN, org: IV2, nbc: I1, nb: I1, nbh: H1, wlc: I1, wl: I1, wlh: H1, prop: KIN,
             wall_geom: W4, wall_info: WI, prm: R1, iprm: I1, coord: I1, counts: I1, worst: R1,
         ):  # fmt: skip
             """Contacts (pairs, walls), coordination and largest overlap / radius per particle."""
             diag_body(
                 bundle(
-                    kin=kin, nbc=nbc, nb=nb, nbh=nbh, wlc=wlc, wl=wl, wlh=wlh, prop=prop,
+                    kin=kin, org=org, nbc=nbc, nb=nb, nbh=nbh, wlc=wlc, wl=wl, wlh=wlh, prop=prop,
                     wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                 ),
                 coord,

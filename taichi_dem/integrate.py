@@ -34,9 +34,11 @@ def init(state: Any) -> None:
 class SymplecticEuler:
     """v' = v + F/m dt (Eqs. 23-24), w' = w + T/J dt (Eq. 25), x' = x + v' dt."""
 
-    def __init__(self, rotation: bool, periodic: bool, guard: bool, has_walls: bool) -> None:
+    def __init__(self, rotation: bool, part: Any, guard: bool, has_walls: bool) -> None:
         self.rotation = rotation
-        self.periodic = periodic
+        self.part = part  # the Partition: frames of positions and walls
+        # a periodic x wraps here in the absolute frame; the local frame wraps at table builds
+        self.periodic = part.periodic and not part.local
         self.guard = guard
         self.has_walls = has_walls
 
@@ -97,10 +99,8 @@ class SymplecticEuler:
             hit = -1
             for m in range(d.wlc[i]):
                 kw = d.wl[i * wcap + m]
-                wg = d.wall_geom[kw]
-                a = ti.Vector([wg[0], wg[1]])
-                b = ti.Vector([wg[2], wg[3]])
-                if W.wall_crossed(d.wall_info[kw][0], a, b, x_old, x_end):
+                kind, a, b = self.part.wall_in_frame(d, i, kw)
+                if W.wall_crossed(kind, a, b, x_old, x_end):
                     hit = kw
             if hit >= 0:  # fired outside the loop: no atomics inside loops (see engine)
                 self.fire(d, i, BLOWUP_WALL, hit, s, x, v, w, ti.sqrt(step2))
@@ -112,8 +112,9 @@ class SymplecticEuler:
             d.flags[F_BLOWUP_PARTICLE] = i
             d.flags[F_BLOWUP_STEP] = s
             d.flags[F_BLOWUP_WALL] = wall
-            d.fvals[0] = x[0]
-            d.fvals[1] = x[1]
+            xa = self.part.absolute(d, i, x)
+            d.fvals[0] = xa[0]
+            d.fvals[1] = xa[1]
             d.fvals[2] = v[0]
             d.fvals[3] = v[1]
             d.fvals[4] = w

@@ -32,7 +32,10 @@ from .partition import Grid, Partition
 from .runtime import numpy_real, taichi_real
 from .walls import WallSet
 
-CORE_PARAMS = ("dt", "skin", "half_skin_sq", "cell_inv", "grid_x0", "grid_y0", "period")
+CORE_PARAMS = (
+    "dt", "skin", "half_skin_sq", "cell_inv", "grid_x0", "grid_y0", "period", "lattice",
+    "lattice_inv",
+)  # fmt: skip
 CORE_IPARAMS = (
     "grid_nx", "grid_ny", "tile_x", "n_materials", "n", "n_walls", "cap_pairs", "cap_walls"
 )  # fmt: skip
@@ -76,8 +79,10 @@ class Components:
         self.forces: list[BodyForce] = [FORCE_REGISTRY[n](v) for n, v in s.body_forces]
         for f in self.forces:
             f.declare(self.layout)
-        self.partition = Partition(s.periodic_x, s.layout == "parallel", s.has_walls)
-        self.integrator = SymplecticEuler(s.contact.rotation, s.periodic_x, s.guard, s.has_walls)
+        # float32 keeps positions in local frames (see Partition); float64 in metres
+        local = s.precision == "float32"
+        self.partition = Partition(s.periodic_x, s.layout == "parallel", s.has_walls, local)
+        self.integrator = SymplecticEuler(s.contact.rotation, self.partition, s.guard, s.has_walls)
         ns = self.layout.namespace()
         self.ns = ns
         self.n_slots = self.layout.n_slots
@@ -87,6 +92,12 @@ class Components:
             f.bind(ns)
         self.partition.bind(ns, self.real, self.n_slots)
         self.integrator.bind(ns)
+
+
+def lattice_spacing(grid: Grid) -> float:
+    """H (m): the power of two at or above the cell size; float32 positions are kept
+    relative to the lattice points org * H (exact products)."""
+    return 2.0 ** math.ceil(math.log2(grid.cell))
 
 
 @functools.lru_cache(maxsize=64)
@@ -121,6 +132,11 @@ class Model:
     dev: dict[str, Any] = field(default_factory=dict)
     #: elements of the force scratch arrays xr, xi, xv (see BodyForce.scratch_sizes)
     scratch_sizes: tuple[int, int, int] = (0, 0, 0)
+
+    @property
+    def lattice(self) -> float:
+        """H (m), the spacing of the local frames' lattice (float32)."""
+        return lattice_spacing(self.grid)
 
     @property
     def n(self) -> int:
@@ -163,6 +179,8 @@ class Model:
             "grid_x0": grid.x0,
             "grid_y0": grid.y0,
             "period": grid.period,
+            "lattice": lattice_spacing(grid),
+            "lattice_inv": 1.0 / lattice_spacing(grid),
         }
         values: dict[str, float] = dict(core)
         values.update(comps.contact.param_values(scene))

@@ -116,8 +116,9 @@ class Partition:
     (layer * n + i) * cap + k; counts are at layer * n + i (see :mod:`taichi_dem.arrays`).
     """
 
-    def __init__(self, periodic: bool, parallel: bool, has_walls: bool) -> None:
+    def __init__(self, periodic: bool, parallel: bool, has_walls: bool, local: bool) -> None:
         self.periodic = periodic
+        self.local = local
         self.parallel = parallel
         self.has_walls = has_walls
 
@@ -127,6 +128,11 @@ class Partition:
         self.n_slots = n_slots
 
     # ------------------------------------------------------------------ geometry
+    # Absolute frame (float64): kin[i] holds the position in metres. Local frame (float32):
+    # kin[i] holds the position relative to the lattice point org[i] * H (H a power of two
+    # of about a cell, so org * H is exact), re-based at every table build. Separations are
+    # formed from integer lattice differences plus small relative coordinates, so float32
+    # resolves overlaps to ~1e-7 of a cell anywhere in the domain, not of the coordinate.
 
     @ti.func
     def min_image(self, d: ti.template(), v):
@@ -136,6 +142,93 @@ class Partition:
             period = d.prm[ti.static(self.L.p_period)]
             r = ti.Vector([v[0] - period * ti.round(v[0] / period), v[1]])
         return r
+
+    @ti.func
+    def origin(self, d: ti.template(), i):
+        """The lattice point of particle i's frame (m; zero in the absolute frame)."""
+        o = ti.Vector([0.0, 0.0], self.real)
+        if ti.static(self.local):
+            h = d.prm[ti.static(self.L.p_lattice)]
+            g = d.org[i]
+            o = ti.Vector([ti.cast(g[0], self.real) * h, ti.cast(g[1], self.real) * h])
+        return o
+
+    @ti.func
+    def sep(self, d: ti.template(), i, xi, j, xj):
+        """Separation x_j - x_i (m, minimum image) of particles i and j from their frame
+        positions xi, xj (kin[.][0:2])."""
+        r = xj - xi
+        if ti.static(self.local):
+            h = d.prm[ti.static(self.L.p_lattice)]
+            gi, gj = d.org[i], d.org[j]
+            ox = ti.cast(gj[0] - gi[0], self.real) * h
+            oy = ti.cast(gj[1] - gi[1], self.real) * h
+            if ti.static(self.periodic):
+                period = d.prm[ti.static(self.L.p_period)]
+                ox = ox - period * ti.round((ox + r[0]) / period)  # exact: both near period
+            r = ti.Vector([ox + r[0], oy + r[1]])
+        else:
+            r = self.min_image(d, r)
+        return r
+
+    @ti.func
+    def absolute(self, d: ti.template(), i, x):
+        """Absolute position (m) of particle i from its frame position x (periodic x wrapped
+        into the period; rounded to the coordinate's precision)."""
+        p = x
+        if ti.static(self.local):
+            p = self.origin(d, i) + x
+            if ti.static(self.periodic):
+                x0 = d.prm[ti.static(self.L.p_grid_x0)]
+                period = d.prm[ti.static(self.L.p_period)]
+                p[0] = p[0] - period * ti.floor((p[0] - x0) / period)
+        return p
+
+    @ti.func
+    def rebase(self, d: ti.template(), i):
+        """Local frame: move particle i's frame to the lattice point below it (and wrap a
+        periodic x), keeping its physical position; the relative coordinate changes by
+        exact multiples of H, so it is rounded at the precision of a cell only."""
+        if ti.static(self.local):
+            h = d.prm[ti.static(self.L.p_lattice)]
+            hinv = d.prm[ti.static(self.L.p_lattice_inv)]
+            k = d.kin[i]
+            g = d.org[i]
+            x = ti.Vector([k[0], k[1]])
+            sx = ti.cast(ti.floor(x[0] * hinv), ti.i32)
+            sy = ti.cast(ti.floor(x[1] * hinv), ti.i32)
+            x = ti.Vector([x[0] - ti.cast(sx, self.real) * h, x[1] - ti.cast(sy, self.real) * h])
+            g = ti.Vector([g[0] + sx, g[1] + sy])
+            if ti.static(self.periodic):
+                x0 = d.prm[ti.static(self.L.p_grid_x0)]
+                period = d.prm[ti.static(self.L.p_period)]
+                ox = ti.cast(g[0], self.real) * h
+                wrap = ti.floor((ox + x[0] - x0) / period)
+                if wrap != 0.0:
+                    # the new frame position: (old lattice point - wrap period - new lattice
+                    # point) + x, in this order (the first difference is exact)
+                    px = (ox - wrap * period) + x[0]
+                    g0 = ti.cast(ti.floor(px * hinv), ti.i32)
+                    x[0] = ((ox - wrap * period) - ti.cast(g0, self.real) * h) + x[0]
+                    g[0] = g0
+            d.kin[i] = ti.Vector([x[0], x[1], k[2], k[3], k[4]])
+            d.org[i] = g
+
+    @ti.func
+    def wall_in_frame(self, d: ti.template(), i, k):
+        """(kind, a, b) of wall k in particle i's frame: the points of a segment (and the
+        point of a half-plane, whose b is its normal) moved by -origin (exact near the
+        particle: both are close floats)."""
+        wg = d.wall_geom[k]
+        kind = d.wall_info[k][0]
+        a = ti.Vector([wg[0], wg[1]])
+        b = ti.Vector([wg[2], wg[3]])
+        if ti.static(self.local):
+            o = self.origin(d, i)
+            a = a - o
+            if kind != W.HALFPLANE:
+                b = b - o
+        return kind, a, b
 
     @ti.func
     def cell_coords(self, d: ti.template(), p):
@@ -153,6 +246,7 @@ class Partition:
 
     @ti.func
     def pos(self, d: ti.template(), i):
+        """Particle i's position in its frame (m)."""
         k = d.kin[i]
         return ti.Vector([k[0], k[1]])
 
@@ -169,7 +263,8 @@ class Partition:
 
     @ti.func
     def bin_count(self, d: ti.template(), i):
-        self.bin_count_at(d, i, self.pos(d, i))
+        self.rebase(d, i)
+        self.bin_count_at(d, i, self.absolute(d, i, self.pos(d, i)))
 
     @ti.func
     def bin_count_at(self, d: ti.template(), i, p):
@@ -185,7 +280,7 @@ class Partition:
         for c in range(self.n_cells(d)):
             self.clear_cell(d, c)
         for i in range(d.iprm[ti.static(self.L.i_n)]):
-            self.bin_count_at(d, i, d.xref[i])
+            self.bin_count_at(d, i, self.absolute(d, i, d.xref[i]))
         for _ in range(1):
             self.prefix_sum(d)
         for i in range(d.iprm[ti.static(self.L.i_n)]):
@@ -269,7 +364,7 @@ class Partition:
         skin = d.prm[ti.static(self.L.p_skin)]
         nx = d.iprm[ti.static(self.L.i_grid_nx)]
         ny = d.iprm[ti.static(self.L.i_grid_ny)]
-        cx, cy = self.cell_coords(d, xi)
+        cx, cy = d.pcell[i] % nx, d.pcell[i] // nx
         cnt = 0
         for dy in ti.static(range(-1, 2)):
             yy = cy + dy
@@ -286,7 +381,7 @@ class Partition:
                         for s in range(d.cells[stride + c], d.cells[stride + c + 1]):
                             j = d.pcell[n + s]
                             if j > i:
-                                dv = self.min_image(d, self.pos(d, j) - xi)
+                                dv = self.sep(d, i, xi, j, self.pos(d, j))
                                 cut = ri + d.prop[j][0] + skin
                                 if dv.dot(dv) < cut * cut:
                                     if cnt < cap:
@@ -312,10 +407,8 @@ class Partition:
         reach = d.prop[i][0] + d.prm[ti.static(self.L.p_skin)]
         cnt = 0
         for k in range(d.iprm[ti.static(self.L.i_n_walls)]):
-            wg = d.wall_geom[k]
-            gap, _n = W.wall_gap(
-                d.wall_info[k][0], ti.Vector([wg[0], wg[1]]), ti.Vector([wg[2], wg[3]]), xi
-            )
+            kind, a, b = self.wall_in_frame(d, i, k)
+            gap, _n = W.wall_gap(kind, a, b, xi)
             if gap < reach:
                 if cnt < wcap:
                     h = ti.Vector.zero(self.real, ti.static(self.n_slots))

@@ -29,7 +29,7 @@ from .engine import Engine, engine_for
 from .generate import ParticleArrays, build_particles_and_rng
 from .integrate import BLOWUP_WALL
 from .model import Model, Structure, components, mass_and_inertia
-from .runtime import init_taichi, numpy_real
+from .runtime import current_arch, current_precision, generation, init_taichi
 from .stability import stability_limit
 from .state import Capacity, Scratch, State
 from .walls import WallSet
@@ -84,20 +84,22 @@ def scene_box(
     )
 
 
-def precision_warnings(scene: SceneConfig, box: tuple[float, ...], r_min: float) -> list[str]:
-    """Why float32 positions may not resolve the scene: the spacing of float32 numbers at
-    the largest coordinate of the box against 1e-3 of the smallest radius (the scale of
-    contact overlaps and of the moves of slow particles)."""
+def precision_warnings(scene: SceneConfig, lattice_m: float, r_min: float) -> list[str]:
+    """Why float32 positions may not resolve the scene. float32 keeps positions relative to
+    lattice points lattice_m apart (see :mod:`taichi_dem.partition`), so the spacing of
+    float32 numbers at twice the lattice spacing (the largest relative coordinate) is what
+    overlaps and slow moves are resolved to; it must stay below 1e-3 of the smallest radius
+    (a size ratio of about 3000)."""
     if scene.simulation.precision != "float32":
         return []
-    far = max(abs(v) for v in box)
-    spacing = float(np.spacing(np.float32(far)))
+    spacing = float(np.spacing(np.float32(2.0 * lattice_m)))
     if spacing <= 1e-3 * r_min:
         return []
     return [
-        f"float32 positions near {far:g} m are spaced {spacing:.3g} m, more than 1e-3 of the "
-        f"smallest radius ({r_min:g} m): overlaps and slow moves are not resolved (motion may "
-        "freeze); use simulation.precision: float64 or place the scene near the origin"
+        f"float32 positions are resolved to {spacing:.3g} m (relative to lattice points "
+        f"{lattice_m:g} m apart, set by the largest radius), more than 1e-3 of the smallest "
+        f"radius ({r_min:g} m): overlaps and slow moves of the small particles are not "
+        "resolved; use simulation.precision: float64"
     ]
 
 
@@ -159,15 +161,18 @@ class Simulation:
                 f"got {sim.dt:g} s; the contact stability limit is {dt_lim:.4g} s ({what}); "
                 f"use dt <= {dt_lim:.4g} or set simulation.allow_unstable_dt: true",
             )
-        self.warnings = precision_warnings(scene, self.box, float(self.particles.radius.min()))
+        self.warnings = precision_warnings(
+            scene, self.model.lattice, float(self.particles.radius.min())
+        )
         self.arch = init_taichi(arch, sim.precision, threads)
+        self._generation = generation()
         self.threads = threads
         c = scene.contact
         cap = Capacity(c.capacity, min(4, c.max_capacity))
         self.model.set_capacity(cap.pairs, cap.walls)
         self.model.upload()
-        self.st = State.allocate(self.model, cap)
-        integrate.init(self.st)
+        self._st = State.allocate(self.model, cap)
+        integrate.init(self._st)
         self.scratch = Scratch.allocate(self.model, cap, self.mode == "parallel")
         t1 = time.perf_counter()
         self.engine: Engine = engine_for(self.structure)
@@ -179,6 +184,19 @@ class Simulation:
         self.setup_seconds = t1 - t0
 
     # ------------------------------------------------------------------ properties
+
+    @property
+    def st(self) -> State:
+        """The device state; refused once Taichi was re-initialised (its arrays are gone)."""
+        if self._generation != generation():
+            raise RuntimeError(
+                f"this Simulation ({self.arch}, {self.scene.simulation.precision}) can no longer "
+                f"be used: a later Simulation re-initialised Taichi for another arch, "
+                f"precision or thread count ({current_arch()}, {current_precision()}), which "
+                "released its arrays; keep one arch and precision per process, or save_state() "
+                "before and load_state() into a new Simulation after"
+            )
+        return self._st
 
     @property
     def time(self) -> float:
@@ -329,7 +347,7 @@ class Simulation:
         state = State.allocate(self.model, cap)
         state.from_host(data)
         state.step, state.rebuilds = self.st.step, self.st.rebuilds
-        self.st = state
+        self._st = state
         self.scratch = Scratch.allocate(self.model, cap, self.mode == "parallel")
         self._args = self.engine.args(self.model, self.st, self.scratch)
         self._snap = None
@@ -355,7 +373,7 @@ class Simulation:
         cap = Capacity(**data["capacity"])
         if cap != self.st.capacity:
             self.model.set_capacity(cap.pairs, cap.walls)
-            self.st = State.allocate(self.model, cap)
+            self._st = State.allocate(self.model, cap)
             self.scratch = Scratch.allocate(self.model, cap, self.mode == "parallel")
             self._args = self.engine.args(self.model, self.st, self.scratch)
             self._snap = None
@@ -383,14 +401,14 @@ class Simulation:
         coord, counts, worst = self._diag
         s, m = self.st, self.model.dev
         self.engine.diagnostics_kernel(
-            s.kin, s.nbc, s.nb, s.nbh, s.wlc, s.wl, s.wlh, m["prop"], m["wall_geom"],
+            s.kin, s.org, s.nbc, s.nb, s.nbh, s.wlc, s.wl, s.wlh, m["prop"], m["wall_geom"],
             m["wall_info"], m["prm"], m["iprm"], coord, counts, worst,
         )  # fmt: skip
         return coord.to_numpy(), counts.to_numpy(), float(worst.to_numpy().max(initial=0.0))
 
     def kinematics(self) -> np.ndarray:
         """(n, 5) float64 array of x, y (m), vx, vy (m/s), omega (rad/s)."""
-        return self.st.kin.to_numpy().astype(np.float64)
+        return self.st.kinematics(self.model)
 
     def state(self) -> dict[str, np.ndarray]:
         """Current state as float64 numpy arrays (SI units) plus per-particle contact counts."""
@@ -487,12 +505,11 @@ class Simulation:
 
     def set_state(self, **arrays: np.ndarray) -> None:
         """Overwrite x, y, vx, vy or omega (numpy arrays of length n) before stepping."""
-        real = numpy_real(self.scene.simulation.precision)
         cols = {"x": 0, "y": 1, "vx": 2, "vy": 3, "omega": 4}
-        k = self.st.kin.to_numpy()
+        k = self.kinematics()
         for name, a in arrays.items():
             if name not in cols:
                 raise KeyError(f"set_state: unknown array {name!r}; valid: x, y, vx, vy, omega")
             k[:, cols[name]] = a
-        self.st.kin.from_numpy(k.astype(real))
+        self.st.set_kinematics(self.model, k)
         self.force_rebuild()

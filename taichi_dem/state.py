@@ -24,6 +24,7 @@ from .runtime import numpy_real
 #: arrays of a State, in the order of checkpoints (name -> layer/shape description)
 STATE_ARRAYS = (
     "kin",
+    "org",
     "acc",
     "xref",
     "first",
@@ -68,12 +69,39 @@ class State:
         st = cls(_allocate(model, capacity), capacity)
         p = model.particles
         real = numpy_real(model.comps.structure.precision)
-        st.kin.from_numpy(np.stack([p.x, p.y, p.vx, p.vy, p.omega], 1).astype(real))
+        st.set_kinematics(model, np.stack([p.x, p.y, p.vx, p.vy, p.omega], 1))
         first = np.zeros(st.first.shape + (2,), real)
         first[..., 0] = -1.0
         st.first.from_numpy(first)
         st.flags_set(F_REBUILD, 1)
         return st
+
+    def kinematics(self, model: Model) -> np.ndarray:
+        """(n, 5) float64: x, y (m, absolute), vx, vy (m/s), omega (rad/s)."""
+        k = self.kin.to_numpy().astype(np.float64)
+        if model.comps.partition.local:
+            h = model.lattice
+            g = self.org.to_numpy().astype(np.float64)
+            k[:, 0] += g[:, 0] * h
+            k[:, 1] += g[:, 1] * h
+            if model.grid.period > 0.0:
+                x0, period = model.grid.x0, model.grid.period
+                k[:, 0] = x0 + np.mod(k[:, 0] - x0, period)
+        return k
+
+    def set_kinematics(self, model: Model, k: np.ndarray) -> None:
+        """Overwrite positions (absolute, m), velocities and spins from an (n, 5) array; in
+        the local frame (float32) each position is split into a lattice point and a
+        relative coordinate in float64 before rounding."""
+        real = numpy_real(model.comps.structure.precision)
+        k = np.array(k, np.float64)
+        g = np.zeros((k.shape[0], 2), np.int32)
+        if model.comps.partition.local:
+            h = model.lattice
+            g = np.floor(k[:, :2] / h).astype(np.int32)
+            k[:, :2] -= g * h
+        self.kin.from_numpy(k.astype(real))
+        self.org.from_numpy(g)
 
     def flags_set(self, index: int, value: int) -> None:
         self.flags[index] = value
@@ -134,6 +162,7 @@ def _allocate(model: Model, cap: Capacity) -> dict[str, Any]:
     hist = vec(model.comps.n_slots)
     return {
         "kin": ti.ndarray(vec(5), n),
+        "org": ti.ndarray(ti.types.vector(2, ti.i32), n),
         "acc": ti.ndarray(vec(3), n),
         "xref": ti.ndarray(vec(2), n),
         "first": ti.ndarray(vec(2), (n, ntrack)),

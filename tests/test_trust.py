@@ -74,17 +74,26 @@ def test_fast_particle_does_not_tunnel_through_a_segment(guard):
     assert sim.kinematics()[0, 1] > 0.0
 
 
-def test_float32_far_from_the_origin_warns_with_the_key():
-    """A scene whose floor is at y = 1000 m in float32: positions there are spaced 6.1e-5 m,
-    more than the contacts and moves of 5 mm beads resolve; the Simulation and the run's
-    summary say so and name simulation.precision.
+def test_float32_size_ratio_beyond_resolution_warns_with_the_key():
+    """float32 keeps positions relative to lattice points H apart (H = 2^-5 m = 31 mm for
+    10 mm beads), so it resolves the float32 spacing at 2 H (the largest relative
+    coordinate) anywhere in the domain: enough for the 10 mm bead, not for a 2 um grain
+    beside it (1e-3 of its radius is 2e-9 m). The Simulation warns and names
+    simulation.precision; 5 mm beads 1000 m from the origin (the old failure of absolute
+    float32 positions) do not warn.
 
-    Reference: the float32 spacing at 1000 m, 2^(9 - 23) m = 6.1e-5 m."""
-    floor = {**FLOOR, "point": [0.0, 1000.0]}
-    items = [{"x": 0.0, "y": 1000.005, "radius": 0.005}]
-    s = scene(items, 1e-6, 1, walls=[floor], simulation={"precision": "float32"})
+    Reference: the float32 spacing at 2 H = 2^-4 m, 2^(-4 - 23) m = 7.45e-9 m."""
+    items = [{"x": 0.0, "y": 0.01, "radius": 0.01}, {"x": 0.05, "y": 0.01, "radius": 2e-6}]
+    s = scene(items, 1e-9, 1, walls=[FLOOR], simulation={"precision": "float32"})
     sim = Simulation(s)
-    assert any("6.1e-05 m" in w and "simulation.precision" in w for w in sim.warnings)
+    assert sim.model.lattice == 2.0**-5
+    assert any("7.45e-09 m" in w and "simulation.precision" in w for w in sim.warnings)
+    floor = {**FLOOR, "point": [0.0, 1000.0]}
+    far = [{"x": 0.0, "y": 1000.005, "radius": 0.005}]
+    assert (
+        Simulation(scene(far, 1e-6, 1, walls=[floor], simulation={"precision": "float32"})).warnings
+        == []
+    )
     s["simulation"]["precision"] = "float64"
     assert Simulation(s).warnings == []
     from taichi_dem.runtime import init_taichi
