@@ -1,0 +1,409 @@
+"""The ``@ti.func`` stages of the space-charge evaluator (method: :mod:`taichi_dem.space_charge`).
+
+Each stage works on a bundle ``d`` of arrays and a static index namespace ``ix``
+(:func:`taichi_dem.space_charge.SpaceChargeIndex`); the layout of the flat scratch arrays
+``d.xr``, ``d.xi``, ``d.xv`` is in the docstring of :mod:`taichi_dem.space_charge`. Called at
+the top level of a kernel, every loop of a stage is a task (parallel unless marked serial);
+inside a serial loop (the engine's fused layout) they run in the same order, so the result is
+the same to the bit.
+"""
+
+import taichi as ti
+
+from taichi_dem.strip_field import EPS0
+
+#: columns of the per-particle table, in bin order
+_E, _IE, _S, _C, _K, _KS = range(6)
+_N_COLS = 6
+
+#: largest bins-per-cut-off ``n_sub`` (the near colours are unrolled at compile time)
+MAX_SUB = 4
+
+__all__ = [
+    "MAX_SUB",
+    "sc_bin",
+    "sc_far_sums",
+    "sc_field",
+    "sc_near_pairs",
+    "sc_stages",
+    "sc_tabulate",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# indices and offsets (read from d.iprm where they are used)
+# --------------------------------------------------------------------------------------------
+@ti.func
+def _ip(d: ti.template(), ix: ti.template(), name: ti.template()):
+    return d.iprm[ti.static(getattr(ix, "i_" + name))]
+
+
+@ti.func
+def _rp(d: ti.template(), ix: ti.template(), name: ti.template()):
+    return d.prm[ti.static(getattr(ix, "p_" + name))]
+
+
+@ti.func
+def _modes_alloc(d: ti.template(), ix: ti.template()):
+    """``max(M, 1)``: the row length of the left/right/aux blocks."""
+    return ti.max(_ip(d, ix, "modes"), 1)
+
+
+@ti.func
+def _real_offsets(d: ti.template(), ix: ti.template()):
+    """Offsets in xr of the table, left, right and aux blocks."""
+    n, nb, m = _ip(d, ix, "n"), _ip(d, ix, "nb"), _modes_alloc(d, ix)
+    ot = _ip(d, ix, "or")
+    ol = ot + _N_COLS * n
+    return ot, ol, ol + nb * m, ol + 2 * nb * m
+
+
+@ti.func
+def _int_offsets(d: ti.template(), ix: ti.template()):
+    """Offsets in xi of bin_of, counts, starts and order."""
+    n, nb = _ip(d, ix, "n"), _ip(d, ix, "nb")
+    ob = _ip(d, ix, "oi")
+    return ob, ob + n, ob + n + nb, ob + n + 2 * nb + 1
+
+
+@ti.func
+def _lam(d: ti.template(), ix: ti.template(), i):
+    """Line charge ``lambda_i = q_i / D`` [C/m]."""
+    lam = 0.0
+    if ti.static(ix.lam_col < 0):
+        lam = d.prop[i]
+    else:
+        lam = d.prop[i][ti.static(ix.lam_col)] * _rp(d, ix, "inv_depth")
+    return lam
+
+
+# --------------------------------------------------------------------------------------------
+# stages: @ti.func with top-level loops (inlined into the caller's kernel, where each loop is
+# a parallel task unless marked serial)
+# --------------------------------------------------------------------------------------------
+@ti.func
+def sc_bin(d: ti.template(), ix: ti.template()):
+    """Bin ``floor(((x - x0) mod P) / w_b)`` of every particle, then a serial (deterministic)
+    counting sort: slots ``starts[b] .. starts[b+1]`` of ``order`` are bin ``b``'s particles."""
+    for b in range(_ip(d, ix, "nb")):
+        _ob, oc, _os, _oo = _int_offsets(d, ix)
+        d.xi[oc + b] = 0
+    for i in range(_ip(d, ix, "n")):
+        ob, oc, _os, _oo = _int_offsets(d, ix)
+        period = _rp(d, ix, "period")
+        xi = d.kin[i][0] - _rp(d, ix, "x0")
+        xi -= ti.floor(xi / period) * period
+        b = ti.min(ti.max(ti.cast(xi / _rp(d, ix, "width"), ti.i32), 0), _ip(d, ix, "nb") - 1)
+        d.xi[ob + i] = b
+        ti.atomic_add(d.xi[oc + b], 1)
+    ti.loop_config(serialize=True)
+    for b in range(_ip(d, ix, "nb")):
+        _ob, oc, os, _oo = _int_offsets(d, ix)
+        if b == 0:
+            d.xi[os] = 0
+        d.xi[os + b + 1] = d.xi[os + b] + d.xi[oc + b]
+        d.xi[oc + b] = d.xi[os + b]
+    ti.loop_config(serialize=True)
+    for i in range(_ip(d, ix, "n")):
+        ob, oc, _os, oo = _int_offsets(d, ix)
+        b = d.xi[ob + i]
+        d.xi[oo + d.xi[oc + b]] = i
+        d.xi[oc + b] += 1
+
+
+@ti.func
+def sc_tabulate(d: ti.template(), ix: ti.template()):
+    """Per particle in bin order, the inputs of (N1) and (F1): ``exp(+-a xi)`` (``xi`` the
+    position in its bin), ``sin/cos(a y)``, ``K = lambda / (4 eps0 h)``, ``K sin(2 a y)``;
+    zeroes the near-field accumulator."""
+    for k in range(_ip(d, ix, "n")):
+        ot, _ol, _or, _oa = _real_offsets(d, ix)
+        ob, _oc, _os, oo = _int_offsets(d, ix)
+        gap = _rp(d, ix, "gap")
+        period = _rp(d, ix, "period")
+        ymin = _rp(d, ix, "ymin")
+        a = ti.math.pi / (2.0 * gap)
+        i = d.xi[oo + k]
+        xi = d.kin[i][0] - _rp(d, ix, "x0")
+        xi -= ti.floor(xi / period) * period
+        xi -= d.xi[ob + i] * _rp(d, ix, "width")
+        y = ti.min(ti.max(d.kin[i][1], ymin), gap - ymin)
+        e = ti.exp(a * xi)
+        s = ti.sin(a * y)
+        c = ti.cos(a * y)
+        kk = _lam(d, ix, i) / (4.0 * EPS0 * gap)
+        row = ot + _N_COLS * k
+        d.xr[row + _E] = e
+        d.xr[row + _IE] = 1.0 / e
+        d.xr[row + _S] = s
+        d.xr[row + _C] = c
+        d.xr[row + _K] = kk
+        d.xr[row + _KS] = 2.0 * kk * s * c
+        d.xv[_ip(d, ix, "ov") + k] = ti.Vector([0.0, 0.0])
+
+
+@ti.func
+def sc_far_sums(d: ti.template(), ix: ti.template()):
+    """(F1) per bin and mode, ``left[b, n] = sum_j K_j sin(k_n y_j) exp(-k_n (w_b - xi_j))``
+    (to the bin's right edge), ``right[b, n]`` with ``exp(-k_n xi_j)`` (left edge); one thread
+    per bin, no atomics; odd and even modes as two interleaved angle-addition recurrences.
+    Then the ring scans, in place: ``left[b]`` becomes the sum over all sources and copies
+    left of the right edge of bin ``b``, ``L_b = r_n L_{b-1} + B_b``, ``r_n = exp(-k_n w_b)``,
+    closed over the period by ``1 / (1 - r_n^{n_b})``; ``right[b]`` likewise to the right."""
+    for b in range(_ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1)):
+        ot, ol, orr, _oa = _real_offsets(d, ix)
+        _ob, _oc, os, _oo = _int_offsets(d, ix)
+        n_modes = _ip(d, ix, "modes")
+        m = _modes_alloc(d, ix)
+        a = ti.math.pi / (2.0 * _rp(d, ix, "gap"))
+        e2w = ti.exp(-2.0 * a * _rp(d, ix, "width"))
+        lb = ol + b * m
+        rb = orr + b * m
+        for n in range(n_modes):
+            d.xr[lb + n] = 0.0
+            d.xr[rb + n] = 0.0
+        for j in range(d.xi[os + b], d.xi[os + b + 1]):
+            row = ot + _N_COLS * j
+            s, c, kj = d.xr[row + _S], d.xr[row + _C], d.xr[row + _K]
+            s1 = 2.0 * s * c  # sin(k_1 y), k_1 = 2 a
+            c1 = c * c - s * s
+            s2 = 2.0 * s1 * c1
+            c2 = c1 * c1 - s1 * s1
+            el1 = d.xr[row + _E] ** 2 * e2w  # exp(-k_1 (w_b - xi))
+            er1 = d.xr[row + _IE] ** 2  # exp(-k_1 xi)
+            el2 = el1 * el1
+            er2 = er1 * er1
+            sa, ca, ela, era = kj * s1, kj * c1, el1, er1
+            sb, cb, elb, erb = kj * s2, kj * c2, el2, er2
+            for h2 in range(n_modes // 2):
+                n = 2 * h2
+                d.xr[lb + n] = d.xr[lb + n] + sa * ela
+                d.xr[rb + n] = d.xr[rb + n] + sa * era
+                d.xr[lb + n + 1] = d.xr[lb + n + 1] + sb * elb
+                d.xr[rb + n + 1] = d.xr[rb + n + 1] + sb * erb
+                sa, ca = sa * c2 + ca * s2, ca * c2 - sa * s2
+                sb, cb = sb * c2 + cb * s2, cb * c2 - sb * s2
+                ela *= el2
+                era *= er2
+                elb *= el2
+                erb *= er2
+            if n_modes % 2 == 1:
+                d.xr[lb + n_modes - 1] = d.xr[lb + n_modes - 1] + sa * ela
+                d.xr[rb + n_modes - 1] = d.xr[rb + n_modes - 1] + sa * era
+    for n in range(_ip(d, ix, "modes")):
+        _ot, _ol, _or, oa = _real_offsets(d, ix)
+        m = _modes_alloc(d, ix)
+        r = ti.exp(-ti.math.pi * (n + 1) * _rp(d, ix, "width") / _rp(d, ix, "gap"))
+        d.xr[oa + n] = r
+        d.xr[oa + m + n] = 1.0 / (1.0 - r ** _ip(d, ix, "nb"))
+    ti.loop_config(serialize=True)
+    for b in range(1, _ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1)):
+        _ot, ol, orr, oa = _real_offsets(d, ix)
+        m = _modes_alloc(d, ix)
+        nb = _ip(d, ix, "nb")
+        for n in range(_ip(d, ix, "modes")):
+            d.xr[ol + b * m + n] = d.xr[ol + b * m + n] + d.xr[oa + n] * d.xr[ol + (b - 1) * m + n]
+            rt = orr + (nb - 1 - b) * m + n
+            d.xr[rt] = d.xr[rt] + d.xr[oa + n] * d.xr[orr + (nb - b) * m + n]
+    for n in range(_ip(d, ix, "modes")):
+        _ot, ol, orr, oa = _real_offsets(d, ix)
+        m = _modes_alloc(d, ix)
+        last = ol + (_ip(d, ix, "nb") - 1) * m + n
+        d.xr[last] = d.xr[last] * d.xr[oa + m + n]
+        d.xr[orr + n] = d.xr[orr + n] * d.xr[oa + m + n]
+        d.xr[oa + 2 * m + n] = d.xr[oa + n]
+    ti.loop_config(serialize=True)
+    for b in range((_ip(d, ix, "nb") - 1) * ti.min(_ip(d, ix, "modes"), 1)):
+        _ot, ol, orr, oa = _real_offsets(d, ix)
+        m = _modes_alloc(d, ix)
+        nb = _ip(d, ix, "nb")
+        for n in range(_ip(d, ix, "modes")):
+            f = d.xr[oa + 2 * m + n]
+            d.xr[ol + b * m + n] = d.xr[ol + b * m + n] + f * d.xr[ol + (nb - 1) * m + n]
+            rt = orr + (nb - 1 - b) * m + n
+            d.xr[rt] = d.xr[rt] + f * d.xr[orr + n]
+            d.xr[oa + 2 * m + n] = f * d.xr[oa + n]
+
+
+@ti.func
+def _near_half_shell(d: ti.template(), ix: ti.template(), b):
+    """(N1) for every pair of bin ``b`` with itself (``j > i``) and bins ``b+1 .. b+s``,
+    added to both particles (``D_d D_m`` is symmetric; ``sh`` and ``sin v_d`` change sign):
+    ``acc[k] += (sum_j KS_j sh ch / D, sum_j KS_j (sin v_d sin v_m - sh^2 cos 2ay_k) / D)``
+    (the x part is multiplied by ``sin(2 a y_k)`` later).  Writes bins ``b .. b + s`` only,
+    by plain read-modify-writes."""
+    ot, _ol, _or, _oa = _real_offsets(d, ix)
+    _ob, _oc, os, _oo = _int_offsets(d, ix)
+    oacc = _ip(d, ix, "ov")
+    n_sub = _ip(d, ix, "sub")
+    n_bins = _ip(d, ix, "nb")
+    a = ti.math.pi / (2.0 * _rp(d, ix, "gap"))
+    e_step = ti.exp(-a * _rp(d, ix, "width"))
+    for i in range(d.xi[os + b], d.xi[os + b + 1]):
+        ri = ot + _N_COLS * i
+        ei, iei = d.xr[ri + _E], d.xr[ri + _IE]
+        si, ci = d.xr[ri + _S], d.xr[ri + _C]
+        ksi = d.xr[ri + _KS]
+        cti = ci * ci - si * si
+        ax = 0.0
+        ay = 0.0
+        t = 1.0  # exp(-a d w_b): source bin b + d lies d bins to the right
+        for dd in range(n_sub + 1):
+            bb = (b + dd) % n_bins
+            pi_ = ei * t
+            ipi = iei / t
+            j0 = d.xi[os + bb]
+            if dd == 0:
+                j0 = i + 1
+            for j in range(j0, d.xi[os + bb + 1]):
+                rj = ot + _N_COLS * j
+                p = pi_ * d.xr[rj + _IE]  # exp(a (x_i - x_j))
+                ip = ipi * d.xr[rj + _E]
+                sh = 0.5 * (p - ip)
+                ch = 0.5 * (p + ip)
+                sj, cj = d.xr[rj + _S], d.xr[rj + _C]
+                sd = si * cj - ci * sj
+                sm = si * cj + ci * sj
+                sh2 = sh * sh
+                inv = 1.0 / ((sh2 + sd * sd) * (sh2 + sm * sm))
+                ksj = d.xr[rj + _KS] * inv
+                ax += sh * ch * ksj
+                ay += (sd * sm - sh2 * cti) * ksj
+                ksi_inv = ksi * inv
+                d.xv[oacc + j] = d.xv[oacc + j] - ti.Vector(
+                    [sh * ch * ksi_inv, (sd * sm + sh2 * (cj * cj - sj * sj)) * ksi_inv]
+                )
+            t *= e_step
+        d.xv[oacc + i] = d.xv[oacc + i] + ti.Vector([ax, ay])
+
+
+@ti.func
+def _colour_count(d: ti.template(), ix: ti.template(), c: ti.template()):
+    """Bins of colour ``c`` (``b = c + m (s + 1)``) among the first ``n_b - s`` (0 when the
+    near pairs are summed per target instead)."""
+    n_sub = _ip(d, ix, "sub")
+    n_par = _ip(d, ix, "nb") - n_sub
+    count = ti.max(0, (n_par - c + n_sub) // (n_sub + 1)) * ti.cast(c <= n_sub, ti.i32)
+    return count * _ip(d, ix, "sym")
+
+
+@ti.func
+def sc_near_pairs(d: ti.template(), ix: ti.template()):
+    """Near pairs once per pair into the accumulator (``_near_half_shell``): the bins whose
+    half shell does not wrap, coloured by ``b mod (s + 1)`` (disjoint writes within a colour,
+    one parallel task per colour), then the last ``s`` bins serially.  Nothing unless the
+    symmetric evaluation is selected (``i_sym``)."""
+    for c in ti.static(range(MAX_SUB + 1)):
+        for m in range(_colour_count(d, ix, c)):
+            _near_half_shell(d, ix, c + m * (_ip(d, ix, "sub") + 1))
+    ti.loop_config(serialize=True)
+    for m in range(_ip(d, ix, "sub") * _ip(d, ix, "sym")):
+        _near_half_shell(d, ix, _ip(d, ix, "nb") - _ip(d, ix, "sub") + m)
+
+
+@ti.func
+def sc_field(d: ti.template(), ix: ti.template()):
+    """Field at every particle [V/m] into the field block of xv (by particle index): the
+    ``2 s + 1`` near bins by (N1) (from the accumulator if the near pairs were summed
+    symmetrically, else summed here per target), the own image ``-K cot(2 a y)``
+    (``self_image_field_y``, times the ``self`` factor) and all bins ``s + 1`` or more away
+    by the modal sums (F1) of ``sc_far_sums``."""
+    for k in range(_ip(d, ix, "n")):
+        ot, ol, orr, _oa = _real_offsets(d, ix)
+        ob, _oc, os, oo = _int_offsets(d, ix)
+        oacc = _ip(d, ix, "ov")
+        n_bins = _ip(d, ix, "nb")
+        n_sub = _ip(d, ix, "sub")
+        n_modes = _ip(d, ix, "modes")
+        m = _modes_alloc(d, ix)
+        near_done = _ip(d, ix, "sym")
+        width = _rp(d, ix, "width")
+        a = ti.math.pi / (2.0 * _rp(d, ix, "gap"))
+        e_step = ti.exp(-a * width)
+        e_first = ti.exp(a * width * n_sub)
+        e2w = ti.exp(-2.0 * a * width)
+        e2s = ti.exp(-2.0 * a * width * n_sub)
+        rk = ot + _N_COLS * k
+        ei, iei = d.xr[rk + _E], d.xr[rk + _IE]
+        si, ci = d.xr[rk + _S], d.xr[rk + _C]
+        st = 2.0 * si * ci  # sin(2 a y_i)
+        ct = ci * ci - si * si  # cos(2 a y_i)
+        b = d.xi[ob + d.xi[oo + k]]
+        ax = 0.0
+        ay = 0.0
+        if near_done:
+            acc = d.xv[oacc + k]
+            ax = acc[0]
+            ay = acc[1]
+        t = e_first  # exp(-a delta w_b) for the source bin b + delta, delta = -s .. s
+        for dd in range((1 - near_done) * (2 * n_sub + 1)):
+            bb = (b + dd - n_sub + n_bins) % n_bins
+            pi_ = ei * t
+            ipi = iei / t
+            for j in range(d.xi[os + bb], d.xi[os + bb + 1]):
+                if j != k:
+                    rj = ot + _N_COLS * j
+                    p = pi_ * d.xr[rj + _IE]  # exp(a dx)
+                    ip = ipi * d.xr[rj + _E]
+                    sh = 0.5 * (p - ip)
+                    ch = 0.5 * (p + ip)
+                    sj, cj = d.xr[rj + _S], d.xr[rj + _C]
+                    sd = si * cj - ci * sj
+                    sm = si * cj + ci * sj
+                    sh2 = sh * sh
+                    inv = d.xr[rj + _KS] / ((sh2 + sd * sd) * (sh2 + sm * sm))
+                    ax += sh * ch * inv
+                    ay += (sd * sm - sh2 * ct) * inv
+            t *= e_step
+        ex = st * ax
+        ey = ay - _rp(d, ix, "self") * d.xr[rk + _K] * ct / st
+        if n_modes > 0:
+            el1 = iei * iei * e2s  # exp(-k_1 (xi + s w_b)): right edge of bin b - s - 1
+            er1 = ei * ei * e2s * e2w  # exp(-k_1 ((s + 1) w_b - xi)): left edge of b + s + 1
+            bl = ol + ((b - n_sub - 1 + 2 * n_bins) % n_bins) * m
+            br = orr + ((b + n_sub + 1) % n_bins) * m
+            s2 = 2.0 * st * ct  # sin(2 k_1 y): odd and even modes as two recurrences
+            c2 = ct * ct - st * st
+            el2 = el1 * el1
+            er2 = er1 * er1
+            sa, ca, ela, era = st, ct, el1, er1
+            sb, cb, elb, erb = s2, c2, el2, er2
+            fxa = 0.0
+            fya = 0.0
+            fxb = 0.0
+            fyb = 0.0
+            for h2 in range(n_modes // 2):
+                n = 2 * h2
+                sla = d.xr[bl + n] * ela
+                sra = d.xr[br + n] * era
+                slb = d.xr[bl + n + 1] * elb
+                srb = d.xr[br + n + 1] * erb
+                fxa += sa * (sla - sra)
+                fya += ca * (sla + sra)
+                fxb += sb * (slb - srb)
+                fyb += cb * (slb + srb)
+                sa, ca = sa * c2 + ca * s2, ca * c2 - sa * s2
+                sb, cb = sb * c2 + cb * s2, cb * c2 - sb * s2
+                ela *= el2
+                era *= er2
+                elb *= el2
+                erb *= er2
+            if n_modes % 2 == 1:
+                sla = d.xr[bl + n_modes - 1] * ela
+                sra = d.xr[br + n_modes - 1] * era
+                fxa += sa * (sla - sra)
+                fya += ca * (sla + sra)
+            ex += 4.0 * (fxa + fxb)
+            ey -= 4.0 * (fya + fyb)
+        d.xv[oacc + _ip(d, ix, "n") + d.xi[oo + k]] = ti.Vector([ex, ey])
+
+
+@ti.func
+def sc_stages(d: ti.template(), ix: ti.template()):
+    """The whole evaluation, stage by stage (each loop a task): bin, tabulate, far sums,
+    near pairs, field."""
+    sc_bin(d, ix)
+    sc_tabulate(d, ix)
+    sc_far_sums(d, ix)
+    sc_near_pairs(d, ix)
+    sc_field(d, ix)
