@@ -15,7 +15,7 @@ dataclasses), :mod:`.validate` and :mod:`.validate_particles` (semantic checks),
 """
 
 from .errors import SceneError
-from .forces import DragConfig, ElectrostaticConfig, ForcesConfig
+from .forces import DragConfig, ElectrostaticConfig, ForcesConfig, SpaceChargeConfig
 from .load import apply_overrides, load_scene, scene_source, schema_markdown
 from .particles import Distribution, ParticleGroup
 from .scene import (
@@ -43,6 +43,7 @@ __all__ = [
     "SceneConfig",
     "SceneError",
     "SimulationConfig",
+    "SpaceChargeConfig",
     "VesselConfig",
     "WallConfig",
     "apply_overrides",

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from .schema import _fraction, _meta, _positive
+from .schema import _fraction, _meta, _non_negative, _positive
 
 
 @dataclass
@@ -96,6 +96,82 @@ class DragConfig:
     )
 
 
+def _sub_bins(v: int) -> str | None:
+    return None if 1 <= v <= 4 else "must be 1, 2, 3 or 4"
+
+
+def _open_fraction(v: float) -> str | None:
+    return None if 0 < v < 1 else "must be in (0, 1)"
+
+
+_SC_ON = ("enabled", (True,))
+
+
+@dataclass
+class SpaceChargeConfig:
+    """The toner's own field between the grounded OPC (y = 0) and roll (y = h = forces.
+    electrostatic.gap), periodic in x with the box period: each disc of charge q is a row of
+    toner along z, a line charge q / depth (2D strip Green's function with its electrode
+    images, docs/space_charge.md). Needs forces.electrostatic and domain.periodic_x."""
+
+    depth: float = field(
+        metadata=_meta(
+            "D: the depth one disc stands for (line charge q / D; e.g. a toner diameter); also "
+            "turns developed masses into masses per area",
+            "m",
+            _positive,
+        )
+    )
+    enabled: bool = field(
+        default=True,
+        metadata=_meta(
+            "compute the field (false: only depth is used, for masses per area in "
+            "development.csv and the summary)"
+        ),
+    )
+    cutoff: float = field(
+        default=20e-6,
+        metadata=_meta(
+            "w: pairs closer than w in x are summed exactly, farther ones by modes of the "
+            "sine series (error and cost flat for 10-30 um; benchmarks/space_charge_bench.py)",
+            "m",
+            _positive,
+            applies=_SC_ON,
+        ),
+    )
+    tolerance: float = field(
+        default=1e-4,
+        metadata=_meta(
+            "bound of the far-field truncation per source, relative to lambda / (4 eps0 h); "
+            "sets the number of modes (give tolerance or n_modes, not both)",
+            "",
+            _open_fraction,
+            applies=_SC_ON,
+        ),
+    )
+    n_modes: int | None = field(
+        default=None,
+        metadata=_meta(
+            "modes of the far part (0: a plain cut-off pair sum); default from tolerance",
+            "",
+            _non_negative,
+            applies=_SC_ON,
+        ),
+    )
+    n_sub: int = field(
+        default=1,
+        metadata=_meta("bins per cut-off (1-4)", "", _sub_bins, applies=_SC_ON),
+    )
+    image_force: bool = field(
+        default=True,
+        metadata=_meta(
+            "each toner's own image field -lambda / (4 eps0 h) cot(pi y / h) (false: only the "
+            "other toner and their images)",
+            applies=_SC_ON,
+        ),
+    )
+
+
 @dataclass
 class ForcesConfig:
     """Body forces. Each is compiled in only when present."""
@@ -107,3 +183,7 @@ class ForcesConfig:
         default=None, metadata=_meta("electrostatic development field (Eqs. 32-38)")
     )
     drag: DragConfig | None = field(default=None, metadata=_meta("Stokes air drag"))
+    space_charge: SpaceChargeConfig | None = field(
+        default=None,
+        metadata=_meta("toner-toner Coulomb forces and image forces between the electrodes"),
+    )

@@ -174,6 +174,46 @@ def _check_domain_and_field(s: SceneConfig) -> None:
                 )
 
 
+def _check_space_charge(s: SceneConfig) -> None:
+    """forces.space_charge: one of tolerance and n_modes; an enabled field needs the
+    electrostatic gap and a periodic box at least 2 n_sub + 1 bins of the cut-off wide."""
+    sc = s.forces.space_charge
+    if sc is None:
+        return
+    p = "forces.space_charge"
+    if given(sc, "tolerance") and given(sc, "n_modes"):
+        raise SceneError(
+            f"{p}.tolerance",
+            f"got {sc.tolerance!r} beside {p}.n_modes = {sc.n_modes!r}, which sets the number "
+            "of modes itself; give one of them",
+        )
+    if not sc.enabled:
+        return
+    es = s.forces.electrostatic
+    if es is None or not es.enabled:
+        raise SceneError(
+            p,
+            "needs an enabled forces.electrostatic section (its gap h: the OPC at y = 0 and the "
+            "roll at y = h are the grounded plates); add it, or set "
+            f"{p}.enabled: false",
+        )
+    d = s.domain
+    if not d.periodic_x:
+        raise SceneError(
+            p,
+            "needs domain.periodic_x: true (the field is periodic in x with the box period, "
+            "a whole number of field periods 2 L)",
+        )
+    period = float(d.xmax - d.xmin)  # type: ignore[operator]
+    longest = period * sc.n_sub / (2 * sc.n_sub + 1)
+    if int(sc.n_sub * period // sc.cutoff) < 2 * sc.n_sub + 1:
+        raise SceneError(
+            f"{p}.cutoff",
+            f"got {sc.cutoff:g} m, too long for the periodic width {period:g} m with n_sub = "
+            f"{sc.n_sub}; valid: cutoff <= {longest:g} m",
+        )
+
+
 def _check_without_effect(s: SceneConfig) -> None:
     """Scene-wide keys that have no effect with the chosen particle groups."""
     kinds = [g.kind for g in s.particles]
@@ -206,5 +246,6 @@ def _validate(s: SceneConfig) -> None:
         _vec2(s.forces.gravity, "forces.gravity")
     _check_walls(s)
     _check_domain_and_field(s)
+    _check_space_charge(s)
     check_particles(s)
     _check_without_effect(s)

@@ -11,13 +11,15 @@ from .base import BodyForce
 from .development import DevelopmentField, field_params, waveform
 from .drag import StokesDrag
 from .gravity import Gravity
+from .space_charge import SpaceCharge
 
 REGISTRY: dict[str, type[BodyForce]] = {
     "gravity": Gravity,
     "field": DevelopmentField,
     "drag": StokesDrag,
+    "space_charge": SpaceCharge,
 }
-ORDER = ("gravity", "field", "drag")
+ORDER = ("gravity", "field", "space_charge", "drag")
 
 
 def body_force_spec(scene: Any) -> tuple[tuple[str, str], ...]:
@@ -31,6 +33,9 @@ def body_force_spec(scene: Any) -> tuple[tuple[str, str], ...]:
         on["field"] = es.method
     if f.drag is not None:
         on["drag"] = ""
+    sc = getattr(f, "space_charge", None)
+    if sc is not None and sc.enabled:
+        on["space_charge"] = ""
     return tuple((name, on[name]) for name in ORDER if name in on)
 
 
