@@ -323,5 +323,6 @@ class SpaceChargeField:
 
 
 def bins_for(period_m: float, cutoff_m: float, n_sub: int) -> int:
-    """``n_b = floor(s P / w)``: bins of the box for cut-off ``w`` and ``s`` bins per cut-off."""
-    return int(n_sub * period_m // cutoff_m)
+    """``n_b = floor(s P / w)``: bins of the box for cut-off ``w`` and ``s`` bins per cut-off
+    (a quotient within 1e-9 of a whole number counts as that number: 400 um / 20 um = 20)."""
+    return int(math.floor(n_sub * period_m / cutoff_m * (1.0 + 1e-9)))

@@ -206,7 +206,7 @@ def _check_space_charge(s: SceneConfig) -> None:
         )
     period = float(d.xmax - d.xmin)  # type: ignore[operator]
     longest = period * sc.n_sub / (2 * sc.n_sub + 1)
-    if int(sc.n_sub * period // sc.cutoff) < 2 * sc.n_sub + 1:
+    if int(math.floor(sc.n_sub * period / sc.cutoff * (1.0 + 1e-9))) < 2 * sc.n_sub + 1:
         raise SceneError(
             f"{p}.cutoff",
             f"got {sc.cutoff:g} m, too long for the periodic width {period:g} m with n_sub = "

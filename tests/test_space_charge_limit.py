@@ -1,0 +1,150 @@
+"""The space-charge limit of development in the engine (forces.space_charge, 2D line charges).
+
+Between the grounded OPC (y = 0) and roll (y = h), a sheet of charge per area sigma at
+height y_c above the OPC adds sigma y_c / (eps0 h) to the field above it
+(strip_field.sheet_field_y; docs/space_charge.md), so a developed layer cancels the bias
+field dV / h above it when its charge moment M = sum q y / (P D) = sigma y_c reaches eps0 dV.
+Uniform OPC potential (V_ch = 0) and a constant roll voltage dV throughout; Stokes drag on.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taichi_dem import Simulation
+from taichi_dem import strip_field as sf
+from taichi_dem.toner import fates
+
+ROOT = Path(__file__).resolve().parent.parent
+TONER = ROOT / "configs" / "toner.yaml"
+H, DEPTH, R, DV = 200e-6, 8e-6, 4e-6, 1200.0
+Q = float(sf.toner_charge_C(R, 1100.0, 0.02))  # 5.9 fC
+
+
+def uniform_bias(width: float, particles: str, *extra: str) -> list[str]:
+    """Toner scene overrides: V_ch = 0, a constant roll voltage DV, a periodic box of the
+    given width (one field period), drag and space charge (depth DEPTH) on."""
+    return [
+        particles,
+        "forces.electrostatic.v_charge=0.0",
+        f"forces.electrostatic.v_high={DV}",
+        f"forces.electrostatic.v_low={DV}",
+        f"forces.electrostatic.half_period={width / 2}",
+        f"forces.electrostatic.image_half_width={width / 8}",
+        "forces.electrostatic.periods=null",
+        "simulation.steps=1",
+        f"domain.xmin={-width / 2}",
+        f"domain.xmax={width / 2}",
+        "forces.drag={air_viscosity: 1.81e-5}",
+        f"forces.space_charge={{depth: {DEPTH}}}",
+        *extra,
+    ]
+
+
+def on_opc(fate: np.ndarray) -> np.ndarray:
+    """Developed: on the OPC, inside or outside the image area (V_ch = 0: no pattern)."""
+    return np.isin(fate, ("developed", "fog"))
+
+
+def moment(q: np.ndarray, y: np.ndarray, width: float) -> float:
+    """Charge moment sum q y / (P D) of a layer, C/m (= sigma y_c of the sheet it forms)."""
+    return float((q * y).sum() / (width * DEPTH))
+
+
+@pytest.mark.parametrize("fraction", [0.9, 1.1])
+def test_layer_at_the_limit_screens_the_bias(fraction):
+    """A hexagonal layer of 4 um toner (5.9 fC, D = 8 um) on the OPC with charge moment
+    M = 0.9 or 1.1 eps0 dV (dV = 1200 V, 100 um box): a toner released at rest at mid-gap
+    (where its own image force vanishes) develops onto it below the limit and is sent back to
+    the roll above it. Reference: the sheet field sigma y_c / (eps0 h) above a layer between
+    grounded plates (strip_field.sheet_field_y), i.e. the limit M = eps0 dV, bracketed
+    within 10 %. The toner are stiff (E = 100 MPa) so the settled layer keeps its moment
+    (checked: within 3 % of the target)."""
+    width, per_row = 100e-6, 12
+    pitch = math.sqrt((2 * R) ** 2 - (width / per_row / 2) ** 2) + 1e-9  # hexagonal rows
+    limit = sf.EPS0 * DV
+    pts: list[tuple[float, float]] = []
+    total = 0.0
+    while True:  # fill rows until the moment passes the target (0.9: first above; 1.1: last below)
+        row, col = divmod(len(pts), per_row)
+        y = R + row * pitch
+        step = Q * y / (width * DEPTH)
+        if (fraction < 1 and total >= fraction * limit) or (
+            fraction > 1 and total + step > fraction * limit
+        ):
+            break
+        x = (col + 0.5 + 0.5 * (row % 2)) * width / per_row - width / 2
+        pts.append((x, y))
+        total += step
+    items = ", ".join(f"{{x: {x!r}, y: {y!r}, radius: {R}}}" for x, y in pts)
+    items += f", {{x: 0.0, y: {H / 2}, radius: {R}}}"
+    sim = Simulation(
+        TONER,
+        overrides=uniform_bias(
+            width,
+            f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
+            "simulation.seed=null",
+            "materials.toner.youngs_modulus=1.0e+8",
+            "contact.max_overlap_ratio=0.05",
+        ),
+    )
+    sim.advance(5000)  # the layer settles under the bias and its own field
+    k = sim.kinematics()
+    m = moment(sim.model.charge[:-1], k[:-1, 1], width) / limit
+    assert abs(m - fraction) < 0.03 * fraction
+    x, y = k[:, 0].copy(), k[:, 1].copy()
+    x[-1], y[-1] = 0.0, H / 2
+    vx, vy = k[:, 2].copy(), k[:, 3].copy()
+    vx[-1] = vy[-1] = 0.0
+    sim.set_state(x=x, y=y, vx=vx, vy=vy)
+    sim.advance(25000)
+    fate = fates(sim).fate
+    print(f"\nlayer of {len(pts)} toner, M / eps0 dV = {m:.3f}: the released toner is {fate[-1]}")
+    assert on_opc(fate[-1]) if fraction < 1 else fate[-1] == "on_roll"
+    assert on_opc(fate[:-1]).all()  # the layer stayed on the OPC
+
+
+def test_development_stops_with_space_charge_and_not_without():
+    """100 toner of 4 um resting on the roll in 8 rows (a supply 3.3 x the N_lim = 30 toner of a
+    uniform layer at M = eps0 dV), dV = 1200 V: with space charge, development stops (nothing
+    in flight at 600 us, no toner developed in the last 150 us) with part of the supply left on
+    the roll, and the gap field -dV / h + (M_dev - M_supply) / (eps0 h) (sheet formula; the
+    supply's charge at a distance d from the roll enters as sum q d / (P D)) does not reverse:
+    M_dev - M_supply <= eps0 dV. Without space charge every toner develops (by 400 us). (The supply is
+    itself charged: its field pushes its lowest toner off, and its lowest row is held by the
+    images of its own row, sigma_row / (2 eps0); docs/space_charge.md.)"""
+    width, n = 100e-6, 100
+    supply = (
+        f"particles=[{{kind: layer, count: {n}, radii: [{R}], material: toner, surface_y: {H}, "
+        f"side: below, x_range: [{-width / 2}, {width / 2}], charge_to_mass: 0.02}}]"
+    )
+    limit = sf.EPS0 * DV
+    counts = {}
+    for on in (True, False):
+        over = uniform_bias(width, supply)
+        if not on:
+            over = over[:-1]
+        sim = Simulation(TONER, overrides=over)
+        sim.advance(45000 if on else 40000)
+        before = on_opc(fates(sim).fate).sum()
+        if on:
+            sim.advance(15000)
+        f = fates(sim)
+        developed = on_opc(f.fate)
+        counts[on] = int(developed.sum())
+        assert (f.fate == "in_flight").sum() == 0
+        if on:
+            assert counts[on] == before
+            roll = f.fate == "on_roll"
+            m_dev = moment(f.charge[developed], f.y[developed], width)
+            m_sup = moment(f.charge[roll], H - f.y[roll], width)
+            print(f"\nspace charge on: {counts[on]} of {n} developed, M_dev / eps0 dV = "
+                  f"{m_dev / limit:.3f}, (M_dev - M_supply) / eps0 dV = "
+                  f"{(m_dev - m_sup) / limit:.3f}")  # fmt: skip
+            assert 0 < (m_dev - m_sup) <= limit
+            assert counts[on] < n
+    assert counts[False] == n
