@@ -114,9 +114,9 @@ def test_development_stops_with_space_charge_and_not_without():
     in flight at 600 us, no toner developed in the last 150 us) with part of the supply left on
     the roll, and the gap field -dV / h + (M_dev - M_supply) / (eps0 h) (sheet formula; the
     supply's charge at a distance d from the roll enters as sum q d / (P D)) does not reverse:
-    M_dev - M_supply <= eps0 dV. Without space charge every toner develops (by 400 us). (The supply is
-    itself charged: its field pushes its lowest toner off, and its lowest row is held by the
-    images of its own row, sigma_row / (2 eps0); docs/space_charge.md.)"""
+    M_dev - M_supply <= eps0 dV. Without space charge every toner develops (by 400 us). (The
+    supply is itself charged: its field pushes its lowest toner off, and its lowest row is
+    held by the images of its own row, sigma_row / (2 eps0); docs/space_charge.md.)"""
     width, n = 100e-6, 100
     supply = (
         f"particles=[{{kind: layer, count: {n}, radii: [{R}], material: toner, surface_y: {H}, "
