@@ -120,6 +120,26 @@ class RollingConfig:
 
 
 @dataclass
+class AdhesionConfig:
+    """Adhesion (beyond the paper): a constant pull-off force F_ad while a contact is active,
+    DMT F_ad = 2 pi w R* or given directly; give work_of_adhesion or pull_off_force. Measured
+    for 7 um toner: about 250 nN (DeJesus et al., JIST 52, 2008), i.e. w = 0.011 J/m^2."""
+
+    model: Literal["dmt"] = field(
+        default="dmt",
+        metadata=_meta("'dmt': F_ad = 2 pi w R* (or pull_off_force) while in contact"),
+    )
+    work_of_adhesion: float | None = field(
+        default=None,
+        metadata=_meta("w: F_ad = 2 pi w R* (R* = r on a wall)", "J/m^2", _non_negative),
+    )
+    pull_off_force: float | None = field(
+        default=None,
+        metadata=_meta("F_ad of every contact, whatever its radius", "N", _non_negative),
+    )
+
+
+@dataclass
 class ContactConfig:
     """Contact law: incremental Voigt model with Coulomb slider (Eqs. 6-19, 26-31)."""
 
@@ -172,6 +192,9 @@ class ContactConfig:
     )
     rolling: RollingConfig | None = field(
         default=None, metadata=_meta("rolling resistance (none: free rolling, as the paper)")
+    )
+    adhesion: AdhesionConfig | None = field(
+        default=None, metadata=_meta("adhesion in contact (none: no adhesion, as the paper)")
     )
     max_overlap_ratio: float = field(
         default=0.05,

@@ -114,6 +114,14 @@ def _check_contact(s: SceneConfig) -> None:
         raise SceneError("contact.restitution", "missing; required for damping: restitution")
     if c.max_capacity < c.capacity:
         raise SceneError("contact.max_capacity", "must be >= contact.capacity")
+    a = c.adhesion
+    if a is not None and (a.work_of_adhesion is None) == (a.pull_off_force is None):
+        how = "got both" if a.work_of_adhesion is not None else "missing"
+        raise SceneError(
+            "contact.adhesion.work_of_adhesion",
+            f"{how}: give one of contact.adhesion.work_of_adhesion (J/m^2, F_ad = 2 pi w R*) "
+            "and contact.adhesion.pull_off_force (N)",
+        )
 
 
 def _check_walls(s: SceneConfig) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from .adhesion import DMTAdhesion
 from .base import MaterialPair, SubModel
 from .damping import ViscousDamping, damping_ratio
 from .model import ROLES, ContactModel, ContactSpec
@@ -22,6 +23,7 @@ REGISTRY: dict[tuple[str, str], type[SubModel]] = {
     ("tangential", "paper"): PaperTangential,
     ("tangential", "mindlin"): MindlinTangential,
     ("rolling", "epsd"): ElasticPlasticRolling,
+    ("adhesion", "dmt"): DMTAdhesion,
 }
 
 
