@@ -81,8 +81,8 @@ def test_dmt_work_of_adhesion_on_a_wall_and_between_particles():
         {"x": 0.0, "y": 5e-3, "radius": R},
         {"x": 2 * R - 1e-9, "y": 5e-3, "radius": R},
     ]
-    pair = scene(items, DT, 1, contact={"normal": "linear", "linear_stiffness": K,
-                                         "tangential": False, "adhesion": {"work_of_adhesion": w}})  # fmt: skip
+    contact = {"normal": "linear", "linear_stiffness": K, "tangential": False}
+    pair = scene(items, DT, 1, contact={**contact, "adhesion": {"work_of_adhesion": w}})
     sim = Simulation(pair)
     sim.advance(2000)
     x = sim.state()["x"]
