@@ -137,6 +137,23 @@ def _layer(g: ParticleGroup, r: np.ndarray, path: str, rng: np.random.Generator)
     return pos
 
 
+def scale_charge(qm: np.ndarray, radius: np.ndarray, mass: np.ndarray, scaling: str) -> np.ndarray:
+    """Q/M per particle (C/kg) after the group's charge_scaling.
+
+    'mass': unchanged (q = (Q/M) m ~ r^3, the paper). 'surface': q_i = c X_i r_i^2 with X_i
+    the given Q/M of particle i and c such that the mass-weighted mean Q/M of the group,
+    sum q / sum m, equals sum m X / sum m (the given Q/M when it is one value).
+    """
+    if scaling == "mass":
+        return qm
+    weight = qm * radius**2
+    total = float(weight.sum())
+    if total == 0.0:
+        return qm
+    c = float((mass * qm).sum()) / total
+    return c * weight / mass
+
+
 def _rows_to_arrays(
     rows: list[tuple[str, Any]], g: ParticleGroup, scene: SceneConfig, gi: int
 ) -> ParticleArrays:
@@ -178,7 +195,9 @@ def _rows_to_arrays(
     rho = np.array([scene.materials[names[m]].density for m in cols["material"]])
     mass = 4.0 / 3.0 * math.pi * r**3 * rho
     q = np.array(cols["charge"])
-    qm = q / mass if g.charge_to_mass is None else np.full(n, g.charge_to_mass)
+    qm = q / mass
+    if g.charge_to_mass is not None:
+        qm = scale_charge(np.full(n, g.charge_to_mass), r, mass, g.charge_scaling)
     return ParticleArrays(
         np.array(cols["x"]),
         np.array(cols["y"]),
@@ -215,6 +234,8 @@ def _group(scene: SceneConfig, gi: int, rng: np.random.Generator) -> ParticleArr
         qm = np.full(n, g.charge_to_mass or 0.0)
     assert g.material is not None
     mat = list(scene.materials).index(g.material)
+    rho = scene.materials[g.material].density
+    qm = scale_charge(qm, r, 4.0 / 3.0 * math.pi * r**3 * rho, g.charge_scaling)
     return ParticleArrays(
         pos[:, 0].copy(),
         pos[:, 1].copy(),

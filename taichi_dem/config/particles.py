@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from .schema import _meta, _non_negative, _positive
+from .schema import ON, _meta, _non_negative, _positive
 
 
 @dataclass
@@ -116,6 +116,15 @@ class ParticleGroup:
             "pour/layer: Q/M drawn per particle from a distribution",
             "C/kg",
             applies=("kind", ("pour", "layer")),
+        ),
+    )
+    charge_scaling: Literal["mass", "surface"] = field(
+        default="mass",
+        metadata=_meta(
+            "how charge scales with size: 'mass' keeps each particle's Q/M as given (q ~ r^3, "
+            "the paper), 'surface' makes q ~ r^2 (times each particle's drawn Q/M) with the "
+            "group's mass-weighted mean Q/M equal to the given one",
+            applies=(("charge_to_mass", "charge_to_mass_distribution"), ON),
         ),
     )
     items: list[dict[str, Any]] | None = field(
