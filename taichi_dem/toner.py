@@ -123,6 +123,56 @@ def fates(sim: Any) -> Fates:
     )
 
 
+#: packing fraction of a hexagonal layer of discs (2D): the layer density of the limit line
+HEX_PACKING = math.pi / (2.0 * math.sqrt(3.0))
+
+
+@dataclass
+class Areas:
+    """Lengths of x (m) of the image areas and of the rest of the OPC, and the depth D (m)
+    one disc stands for (forces.space_charge.depth; None: masses per area are undefined)."""
+
+    image_m: float
+    fog_m: float
+    depth_m: float | None
+
+    def per_area(self, mass_kg: float, image: bool) -> float | None:
+        """Mass per area (kg/m^2) on the image areas or on the rest."""
+        if self.depth_m is None:
+            return None
+        length = self.image_m if image else self.fog_m
+        return mass_kg / (length * self.depth_m) if length > 0 else math.nan
+
+
+def areas(sim: Any) -> Areas:
+    """The image-area and non-image lengths of the box (periodic: its width; else the drawing
+    box) with the image pattern of period 2 L and half width b (Eq. 32)."""
+    es = sim.scene.forces.electrostatic
+    xlo, xhi = sim.box[0], sim.box[1]
+    width = xhi - xlo
+    periods = width / (2.0 * es.half_period)
+    image = min(2.0 * es.image_half_width * periods, width)
+    sc = sim.scene.forces.space_charge
+    return Areas(image, width - image, None if sc is None else float(sc.depth))
+
+
+def limit_mass_per_area(sim: Any, dv: float) -> float | None:
+    """Space-charge limit M/A = sqrt(2 eps0 dV rho_layer / (Q/M)) in kg/m^2 of a uniform layer
+    on the OPC under the bias dV (V): Q/M the mass-weighted mean of the toner, rho_layer the
+    density of a hexagonal layer of the discs, 0.907 (4/3) r rho / D (r the mass-weighted
+    mean radius; 0.6 rho for D = 2 r). None without a depth, or for dV <= 0."""
+    from .strip_field import EPS0
+
+    a = areas(sim)
+    q, m = sim.model.charge, sim.model.mass
+    if a.depth_m is None or dv <= 0 or q.sum() <= 0:
+        return None
+    rho = m / (4.0 / 3.0 * math.pi * sim.particles.radius**3)
+    r_mean = float((m * sim.particles.radius).sum() / m.sum())
+    rho_layer = HEX_PACKING * 4.0 / 3.0 * r_mean * float((m * rho).sum() / m.sum()) / a.depth_m
+    return math.sqrt(2.0 * EPS0 * dv * rho_layer / float(q.sum() / m.sum()))
+
+
 def development_summary(sim: Any, f: Fates | None = None) -> dict[str, Any]:
     """Counts and masses (kg) of each fate, first landings on the OPC."""
     f = f if f is not None else fates(sim)
@@ -132,6 +182,10 @@ def development_summary(sim: Any, f: Fates | None = None) -> dict[str, Any]:
         for name, key in SUMMARY_KEYS.items()
     }
     out["image_half_width_m"] = es.image_half_width
+    a = areas(sim)
+    if a.depth_m is not None:
+        out["image_area"]["mass_per_area_kg_m2"] = a.per_area(f.mass_of("developed"), True)
+        out["fog"]["mass_per_area_kg_m2"] = a.per_area(f.mass_of("fog"), False)
     landed = f.landing_time >= 0
     out["first_landing"] = [
         {

@@ -10,6 +10,7 @@ from typing import Any
 from .analysis import Development, FieldPlots, PackingMetrics
 from .base import Operation, OutputError, Run, Trigger
 from .checkpoints import Checkpoints
+from .development import DevelopmentSeries
 from .frames import Frames, scene_view, size_classes
 from .state_files import FinalState, write_state
 from .timeseries import TimeSeries
@@ -34,6 +35,7 @@ def operations_for(sim: Any, total: int, gui: bool = False) -> list[Operation]:
     ops.append(Checkpoints(o.checkpoint_every or 0, o.checkpoint_interval, sample))
     ops.append(PackingMetrics())
     if toner_scene:
+        ops.append(DevelopmentSeries(max(1, total // min(o.timeseries_samples, 200))))
         ops.append(Development())
     ops.append(FinalState(o.state))
     return ops
@@ -42,6 +44,7 @@ def operations_for(sim: Any, total: int, gui: bool = False) -> list[Operation]:
 __all__ = [
     "Checkpoints",
     "Development",
+    "DevelopmentSeries",
     "FieldPlots",
     "FinalState",
     "Frames",
