@@ -1,7 +1,16 @@
-"""Error and cost of the Taichi space-charge evaluator (taichi_dem.space_charge).
+"""Speed of the toner scene with space charge on and off, and error and cost of the evaluator.
 
     python benchmarks/space_charge_bench.py                     # N = 1e3, 1e4, 1e5, 1 thread
+    python benchmarks/space_charge_bench.py --only-scene        # the scene table alone
     python benchmarks/space_charge_bench.py --sizes 1000 --threads 2 --precision float32
+
+Scene table (first): configs/toner_space_charge.yaml (the paper's gap and waveform, a supply
+of about 5 rows on the roll, adhesion, drag, space charge) with N toner over round(N / 300)
+field periods (the scene's 300 toner per 400 um), stepped by the engine: particle-steps per
+second, space charge on and off (forces.space_charge.enabled: false: same scene, the force not
+compiled), median of --repeats timed runs after set-up, compilation (first step) and 200
+warm-up steps, which are reported apart. Layout 'fused' (one thread, what 'auto' picks on a
+CPU up to 2e5 particles) unless --mode parallel.
 
 Scene (like a developed toner scene): gap h = 200 um, periodic box of a whole number of field
 periods 2L = 400 um, wide enough for N toner (radii uniform 2.5-4 um, Q/M = 20 uC/g,
@@ -212,6 +221,69 @@ def step_reference_table(args: argparse.Namespace) -> None:
     print(f"| external field, 50 terms (recurrence) | {med * k:.3f} ({lo * k:.3f}-{hi * k:.3f}) |")
 
 
+def scene_table(args: argparse.Namespace) -> None:
+    """Particle-steps per second of the toner scene, space charge on and off (see top)."""
+    from pathlib import Path
+
+    from taichi_dem import Simulation
+
+    base = Path(__file__).resolve().parent.parent / "configs" / "toner_space_charge.yaml"
+    print(
+        f"\ntoner scene ({base.name}), {args.precision}, layout {args.mode}, "
+        f"{args.threads} thread(s): particle-steps/s, median of {args.repeats} (min-max)\n"
+    )
+    print("| N | box | space charge | set-up s | compile s | steps timed | particle-steps/s | "
+          "us per particle-step |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    rates: dict[tuple[int, bool], float] = {}
+    for n in args.scene_sizes:
+        periods = max(1, round(n / 300))
+        half = periods * 200e-6
+        for on in (False, True):
+            over = [
+                f"particles.0.count={n}",
+                f"domain.xmin={-half}",
+                f"domain.xmax={half}",
+                f"particles.0.x_range=[{-half}, {half}]",
+                f"simulation.precision={args.precision}",
+                f"simulation.mode={args.mode}",
+            ]
+            if not on:
+                over.append("forces.space_charge.enabled=false")
+            t0 = time.perf_counter()
+            sim = Simulation(base, overrides=over, threads=args.threads)
+            t1 = time.perf_counter()
+            sim.advance(1)
+            t2 = time.perf_counter()
+            sim.advance(200)
+            steps = max(20, int(2e6 / n))
+            ts = []
+            for _ in range(args.repeats):
+                t = time.perf_counter()
+                sim.advance(steps)
+                ts.append(time.perf_counter() - t)
+            rate = [n * steps / x for x in ts]
+            med = statistics.median(rate)
+            rates[(n, on)] = med
+            print(
+                f"| {n} | {2 * half * 1e3:g} mm | {'on' if on else 'off'} | {t1 - t0:.1f} | "
+                f"{t2 - t1:.1f} | {steps} | {med:.3g} ({min(rate):.3g}-{max(rate):.3g}) | "
+                f"{1e6 / med:.3f} |",
+                flush=True,
+            )
+    print()
+    for n in args.scene_sizes:
+        if (n, True) in rates:
+            print(f"N = {n}: on / off cost ratio {rates[(n, False)] / rates[(n, True)]:.2f}")
+    sizes = sorted(args.scene_sizes)
+    if len(sizes) > 1:
+        for on in (False, True):
+            a, b = sizes[0], sizes[-1]
+            per = [1e6 / rates[(n, on)] for n in (a, b)]
+            print(f"space charge {'on' if on else 'off'}: cost per particle-step grows "
+                  f"{per[1] / per[0]:.2f}x from N = {a} to {b} (1.00: linear)")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000, 100000])
@@ -222,8 +294,14 @@ def main() -> None:
     ap.add_argument("--stale-n", type=int, default=10000, help="N of the staleness table (0: skip)")
     ap.add_argument("--step-n", type=int, default=10000, help="N of the yardsticks (0: skip)")
     ap.add_argument("--quick", action="store_true", help="fewer method rows")
+    ap.add_argument("--scene-sizes", type=int, nargs="+", default=[1000, 10000, 100000])
+    ap.add_argument("--mode", default="fused", choices=["fused", "parallel"])
+    ap.add_argument("--only-scene", action="store_true", help="the scene table alone")
     args = ap.parse_args()
     init_taichi("cpu", args.precision, threads=args.threads)
+    scene_table(args)
+    if args.only_scene:
+        return
     error_cost_table(args)
     if args.stale_n:
         staleness_table(args)

@@ -21,11 +21,15 @@ TONER = ROOT / "configs" / "toner.yaml"
 H = 200e-6
 DEPTH = 8e-6
 DT = 1e-8
+#: Stokes drag: zero on particles at rest (the force tests), on here so that every fused
+#: space-charge test shares one compiled structure (test_space_charge_limit, _scene)
+DRAG = "forces.drag={air_viscosity: 1.81e-5}"
 
 
 def quiet_gap(items: str, width: float = 400e-6, extra: tuple[str, ...] = ()) -> list[str]:
     """Overrides of the toner scene: the given particles (Q/M 0.02 C/kg), no applied field
-    (V_ch = 0, both roll levels 0 V), a periodic box [-width/2, width/2), space charge on."""
+    (V_ch = 0, both roll levels 0 V), a periodic box [-width/2, width/2), space charge and
+    drag on (no drag force at rest)."""
     half = width / 2
     return [
         f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
@@ -38,6 +42,7 @@ def quiet_gap(items: str, width: float = 400e-6, extra: tuple[str, ...] = ()) ->
         f"domain.xmin={-half}",
         f"domain.xmax={half}",
         f"forces.space_charge={{depth: {DEPTH}}}",
+        DRAG,
         *extra,
     ]
 
@@ -141,7 +146,7 @@ def test_fused_and_parallel_layouts_agree_to_the_bit():
     fused layout (one thread, serial stages) and of the parallel layout (parallel tasks,
     coloured near pairs) give the same positions to the bit. Reference: the fused run."""
     over = [rows(), "forces.electrostatic.periods=null", "simulation.steps=400",
-            f"forces.space_charge={{depth: {DEPTH}}}"]  # fmt: skip
+            f"forces.space_charge={{depth: {DEPTH}}}", DRAG]  # fmt: skip
     runs = []
     for mode in ("fused", "parallel"):
         sim = Simulation(TONER, overrides=[*over, f"simulation.mode={mode}"])
@@ -160,7 +165,7 @@ def test_runtime_values_compile_nothing():
     """A second space-charge simulation with another depth, cut-off, tolerance, n_sub, image
     force off, roll voltage, box width and particle count shares the engine of the first and
     compiles no new kernel instance. Reference: Taichi's per-kernel cache."""
-    over = ["forces.electrostatic.periods=null", "simulation.steps=20"]
+    over = ["forces.electrostatic.periods=null", "simulation.steps=20", DRAG]
     a = Simulation(TONER, overrides=[rows(), *over, f"forces.space_charge={{depth: {DEPTH}}}"])
     a.advance(20)
     before = _compiled(a)

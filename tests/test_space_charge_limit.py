@@ -148,3 +148,39 @@ def test_development_stops_with_space_charge_and_not_without():
             assert 0 < (m_dev - m_sup) <= limit
             assert counts[on] < n
     assert counts[False] == n
+
+
+#: measured adhesion of 7 um toner, 250 nN (DeJesus et al. 2008), as DMT w on a flat
+W_REAL = 250e-9 / (2 * math.pi * 3.5e-6)  # J/m^2
+
+
+@pytest.mark.parametrize("fraction", [0.95, 1.05])
+def test_detachment_field_at_realistic_adhesion(fraction):
+    """A 4 um toner (5.9 fC) resting on the roll with DMT adhesion of the measured size
+    (w = 250 nN / (2 pi 3.5 um) = 0.0114 J/m^2: F_ad = 2 pi w r = 285.7 nN) and its own image
+    force (2D, D = 8 um: 9.76 nN at contact) leaves the roll under a uniform field only
+    above E = (F_ad + F_image) / q = 5.0e7 V/m, a bias of 1.0e4 V over the 200 um gap: at
+    0.95 of it the toner stays, at 1.05 it jumps. Reference: the force balance with the
+    closed forms of both (contact.adhesion, strip_field.self_image_field_y)."""
+    lam = Q / DEPTH
+    f_img = Q * float(sf.self_image_field_y(H - R, lam, H))  # towards the roll (+y), N
+    f_ad = 2 * math.pi * W_REAL * R
+    v_threshold = H * (f_ad + f_img) / Q
+    assert f_ad == pytest.approx(285.7e-9, rel=1e-3) and f_img == pytest.approx(9.757e-9, rel=1e-3)
+    v = fraction * v_threshold
+    over = uniform_bias(
+        100e-6,
+        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
+        f"[{{x: 0.0, y: {H - R + 2e-12}, radius: {R}}}]}}]",
+        "simulation.seed=null",
+        f"contact.adhesion={{work_of_adhesion: {W_REAL}}}",
+    )
+    over = [o.replace(f"={DV}", f"={v}") if "forces.electrostatic.v_" in o else o for o in over]
+    sim = Simulation(TONER, overrides=over)
+    sim.advance(2000)
+    y = sim.kinematics()[0, 1]
+    print(f"\nbias {v:.0f} V ({fraction} x threshold {v_threshold:.0f} V): y = {y * 1e6:.3f} um")
+    if fraction < 1:
+        assert fates(sim).fate[0] == "on_roll"
+    else:
+        assert fates(sim).fate[0] != "on_roll" and y < H - R - 1e-6  # it left (and landed)
