@@ -50,7 +50,8 @@ runtime scalars ``d.prm`` / ``d.iprm`` and three flat scratch arrays ``d.xr`` (r
 loop statement, so nothing is carried between offloaded tasks in a local.  Scratch layout
 (``scratch_sizes``), with ``m = max(M, 1)``: ``xr`` = table ``(n, 6)`` | left ``(n_b, m)`` |
 right ``(n_b, m)`` | aux ``(3, m)``; ``xi`` = bin of each particle ``(n)`` | counts ``(n_b)``
-| starts ``(n_b + 1)`` | order ``(n)``; ``xv`` = near accumulator ``(n)`` | field ``(n)``.
+| starts ``(n_b + 1)`` | order ``(n)`` | bin of each slot of order ``(n)``; ``xv`` = near
+accumulator ``(n)`` | field ``(n)``.
 ``space_charge_kernel`` runs them in one launch for the standalone ``SpaceChargeField``
 (which owns its scratch arrays); the engine runs them in the prepare stage of a step.
 Everything is an ndarray or a runtime scalar (compiled once per dtype); the stages are in
@@ -130,7 +131,7 @@ def scratch_sizes(n: int, n_bins: int, n_modes: int) -> tuple[int, int, int]:
     """Elements of xr, xi, xv the stages use for ``n`` particles, ``n_bins`` bins, ``M``
     modes (layout in the module docstring)."""
     m = max(int(n_modes), 1)
-    return _N_COLS * n + (2 * n_bins + 3) * m, 2 * n + 2 * n_bins + 1, 2 * n
+    return _N_COLS * n + (2 * n_bins + 3) * m, 3 * n + 2 * n_bins + 1, 2 * n
 
 
 def far_truncation_bound(gap_m: float, far_m: float, n_modes: int) -> float:

@@ -67,6 +67,12 @@ def _int_offsets(d: ti.template(), ix: ti.template()):
 
 
 @ti.func
+def _sorted_bins(d: ti.template(), ix: ti.template()):
+    """Offset in xi of the bin of each slot of order (read in order: no gather)."""
+    return _ip(d, ix, "oi") + 2 * _ip(d, ix, "n") + 2 * _ip(d, ix, "nb") + 1
+
+
+@ti.func
 def _lam(d: ti.template(), ix: ti.template(), i):
     """Line charge ``lambda_i = q_i / D`` [C/m]."""
     lam = 0.0
@@ -107,8 +113,10 @@ def sc_bin(d: ti.template(), ix: ti.template()):
     for i in range(_ip(d, ix, "n")):
         ob, oc, _os, oo = _int_offsets(d, ix)
         b = d.xi[ob + i]
-        d.xi[oo + d.xi[oc + b]] = i
-        d.xi[oc + b] += 1
+        slot = d.xi[oc + b]
+        d.xi[oo + slot] = i
+        d.xi[_sorted_bins(d, ix) + slot] = b
+        d.xi[oc + b] = slot + 1
 
 
 @ti.func
@@ -118,7 +126,7 @@ def sc_tabulate(d: ti.template(), ix: ti.template()):
     zeroes the near-field accumulator."""
     for k in range(_ip(d, ix, "n")):
         ot, _ol, _or, _oa = _real_offsets(d, ix)
-        ob, _oc, _os, oo = _int_offsets(d, ix)
+        _ob, _oc, _os, oo = _int_offsets(d, ix)
         gap = _rp(d, ix, "gap")
         period = _rp(d, ix, "period")
         ymin = _rp(d, ix, "ymin")
@@ -126,7 +134,7 @@ def sc_tabulate(d: ti.template(), ix: ti.template()):
         i = d.xi[oo + k]
         xi = d.kin[i][0] - _rp(d, ix, "x0")
         xi -= ti.floor(xi / period) * period
-        xi -= d.xi[ob + i] * _rp(d, ix, "width")
+        xi -= d.xi[_sorted_bins(d, ix) + k] * _rp(d, ix, "width")
         y = ti.min(ti.max(d.kin[i][1], ymin), gap - ymin)
         e = ti.exp(a * xi)
         s = ti.sin(a * y)
@@ -328,7 +336,7 @@ def sc_field(d: ti.template(), ix: ti.template()):
         si, ci = d.xr[rk + _S], d.xr[rk + _C]
         st = 2.0 * si * ci  # sin(2 a y_i)
         ct = ci * ci - si * si  # cos(2 a y_i)
-        b = d.xi[ob + d.xi[oo + k]]
+        b = d.xi[_sorted_bins(d, ix) + k]
         ax = 0.0
         ay = 0.0
         if near_done:
