@@ -89,6 +89,7 @@ class Components:
         self.n_columns = self.layout.n_columns
         self.contact.bind(ns, self.real, self.n_slots)
         for f in self.forces:
+            f.part = self.partition  # a force that reads positions itself needs the frames
             f.bind(ns)
         self.partition.bind(ns, self.real, self.n_slots)
         self.integrator.bind(ns)

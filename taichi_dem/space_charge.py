@@ -113,18 +113,26 @@ REAL_PARAMS = ("x0", "period", "width", "gap", "ymin", "self", "inv_depth")
 INT_PARAMS = ("n", "nb", "sub", "modes", "sym", "or", "oi", "ov")
 
 
-def SpaceChargeIndex(lam_col: int, **indices: int) -> SimpleNamespace:  # noqa: N802
+def SpaceChargeIndex(lam_col: int, part: Any = None, **indices: int) -> SimpleNamespace:  # noqa: N802
     """Static indices of the stages' runtime scalars: ``p_<name>`` in ``d.prm`` for
     REAL_PARAMS (``x0``, ``period``, ``width`` [m]: box origin, period, bin width; ``gap``
     [m]; ``ymin`` [m]: clamp; ``self``: factor of the own image field, 1 or 0;
     ``inv_depth`` [1/m]), ``i_<name>`` in ``d.iprm`` for INT_PARAMS (particles, bins, bins per
     cut-off, modes, symmetric near pairs, offsets of this field's blocks in xr, xi, xv).
     ``lam_col``: the line charge is ``d.prop[i][lam_col] * inv_depth`` (``lam = q / D``), or
-    ``d.prop[i]`` itself for ``lam_col = -1``."""
+    ``d.prop[i]`` itself for ``lam_col = -1``. ``part``: the engine's Partition when positions
+    are in local frames (``d.kin`` relative to ``d.org``; its ``absolute`` gives metres), None
+    when ``d.kin`` holds absolute positions (standalone, float64 engine)."""
     want = {f"p_{k}" for k in REAL_PARAMS} | {f"i_{k}" for k in INT_PARAMS}
     if set(indices) != want:
         raise ValueError(f"SpaceChargeIndex needs exactly {sorted(want)}, got {sorted(indices)}")
-    return SimpleNamespace(lam_col=int(lam_col), **{k: int(v) for k, v in indices.items()})
+    local = part is not None and bool(getattr(part, "local", False))
+    return SimpleNamespace(
+        lam_col=int(lam_col),
+        part=part if local else None,
+        local=local,
+        **{k: int(v) for k, v in indices.items()},
+    )
 
 
 def scratch_sizes(n: int, n_bins: int, n_modes: int) -> tuple[int, int, int]:

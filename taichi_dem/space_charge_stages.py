@@ -73,6 +73,20 @@ def _sorted_bins(d: ti.template(), ix: ti.template()):
 
 
 @ti.func
+def _xy0(d: ti.template(), ix: ti.template(), i):
+    """Position [m] of particle i relative to the box origin, ``(x - x0, y)``: from ``d.kin``
+    itself, or, when the engine keeps float32 positions in local frames, as
+    ``(lattice point - x0) + offset``, exact to the offset's rounding anywhere in the box."""
+    k = d.kin[i]
+    x0 = _rp(d, ix, "x0")
+    p = ti.Vector([k[0] - x0, k[1]])
+    if ti.static(ix.local):
+        o = ix.part.origin(d, i)
+        p = ti.Vector([(o[0] - x0) + k[0], o[1] + k[1]])
+    return p
+
+
+@ti.func
 def _lam(d: ti.template(), ix: ti.template(), i):
     """Line charge ``lambda_i = q_i / D`` [C/m]."""
     lam = 0.0
@@ -97,7 +111,8 @@ def sc_bin(d: ti.template(), ix: ti.template()):
     for i in range(_ip(d, ix, "n")):
         ob, oc, _os, _oo = _int_offsets(d, ix)
         period = _rp(d, ix, "period")
-        xi = d.kin[i][0] - _rp(d, ix, "x0")
+        xy = _xy0(d, ix, i)
+        xi = xy[0]
         xi -= ti.floor(xi / period) * period
         b = ti.min(ti.max(ti.cast(xi / _rp(d, ix, "width"), ti.i32), 0), _ip(d, ix, "nb") - 1)
         d.xi[ob + i] = b
@@ -132,10 +147,11 @@ def sc_tabulate(d: ti.template(), ix: ti.template()):
         ymin = _rp(d, ix, "ymin")
         a = ti.math.pi / (2.0 * gap)
         i = d.xi[oo + k]
-        xi = d.kin[i][0] - _rp(d, ix, "x0")
+        xy = _xy0(d, ix, i)
+        xi = xy[0]
         xi -= ti.floor(xi / period) * period
         xi -= d.xi[_sorted_bins(d, ix) + k] * _rp(d, ix, "width")
-        y = ti.min(ti.max(d.kin[i][1], ymin), gap - ymin)
+        y = ti.min(ti.max(xy[1], ymin), gap - ymin)
         e = ti.exp(a * xi)
         s = ti.sin(a * y)
         c = ti.cos(a * y)

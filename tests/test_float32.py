@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from taichi_dem import Simulation
 from taichi_dem.beds import bed_particles, bed_scene
 from taichi_dem.runtime import init_taichi
 
+ROOT = Path(__file__).resolve().parent.parent
 OFFSET = 100.0  # m: the bed's vessel spans x = 100 m .. 100.5 m
 
 
@@ -51,3 +54,62 @@ def test_settled_bed_keeps_its_contacts_in_float32():
     assert abs(d32["max_overlap_ratio"] / d64["max_overlap_ratio"] - 1) < 0.03
     assert ke32 < 3 * ke64 + 1e-12
     assert np.abs(s32["y"] - s64["y"]).max() < 1e-4
+
+
+def test_space_charge_in_float32_far_from_the_origin():
+    """Space charge (forces.space_charge) on two toner 6.5 um apart (just touching) and on
+    pairs across the periodic seam, in a box whose origin is 1 m from x = 0: in float32 the
+    force equals q E of the float64 strip Green's function (taichi_dem.strip_field, checked
+    against the image series in test_strip_field.py) within 1e-5 of the pair's largest force
+    component (measured 1.3e-6: float32 sums). The stage reads positions as
+    (lattice point - x0) + offset, so nothing is rounded at the scale of 1 m; from absolute
+    float32 positions the separation of the touching pair would be resolved to only 6e-8 m
+    (1% of it).
+
+    Reference: taichi_dem.strip_field.field_at_particles in float64."""
+    from taichi_dem import strip_field as sf
+
+    x0, width, h, depth, dt = 1.0, 400e-6, 200e-6, 8e-6, 1e-8
+    items = "{x: 1.0, y: 5.0e-5, radius: 4.0e-6}, {x: 1.0002, y: 5.0e-5, radius: 2.5e-6}"
+    over = [
+        f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
+        "forces.electrostatic.v_charge=0.0",
+        "forces.electrostatic.v_high=0.0",
+        "forces.electrostatic.v_low=0.0",
+        "forces.electrostatic.periods=null",
+        "simulation.steps=1",
+        "simulation.seed=null",
+        "simulation.precision=float32",
+        f"domain.xmin={x0}",
+        f"domain.xmax={x0 + width}",
+        f"forces.space_charge={{depth: {depth}}}",
+    ]
+    touch = 4e-6 + 2.5e-6 + 1e-9
+    cases = [  # (x1, y1, x2, y2) relative to the box origin, m
+        (200e-6, 50e-6, 200e-6 + touch, 50e-6),
+        (150e-6, 100e-6, 150e-6, 100e-6 + touch),
+        (3e-6, 50e-6, width - 3.6e-6, 52e-6),  # 7 um across the seam
+        (10e-6, 30e-6, 31e-6, 40e-6),  # beyond the near cut-off: far modes
+    ]
+    try:
+        sim = Simulation(ROOT / "configs" / "toner.yaml", overrides=over)
+        geom = sf.StripGeometry(h, width)
+        q = sim.model.charge.astype(np.float64)
+        m = sim.model.mass.astype(np.float64)
+        worst = 0.0
+        for x1, y1, x2, y2 in cases:
+            x, y = np.array([x1, x2]) + x0, np.array([y1, y2])
+            zero = np.zeros(2)
+            sim.set_state(x=x, y=y, vx=zero, vy=zero, omega=zero)
+            sim.advance(1)
+            st = sim.state()
+            f = np.stack([st["vx"], st["vy"]], 1).astype(np.float64) * m[:, None] / dt
+            xs = np.array([x1, x2])
+            ref = q[:, None] * sf.field_at_particles(np.stack([xs, y], 1), q / depth, geom)
+            for i in range(2):
+                err = np.abs(f[i] - ref[i]).max() / np.abs(ref[i]).max()
+                worst = max(worst, err)
+                assert err < 1e-5, (x1, y1, x2, y2, i, f[i], ref[i])
+        print(f"\nfloat32 space charge at x0 = 1 m: worst relative error {worst:.1e}")
+    finally:
+        init_taichi("cpu", "float64")

@@ -25,6 +25,8 @@ class BodyForce:
 
     def __init__(self, variant: str = "") -> None:
         self.variant = variant
+        #: the scene's Partition (set by the Model before bind): position frames for prepare
+        self.part: Any = None
 
     def declare(self, layout: Layout) -> None:
         aux = (f"aux_{self.name}",) if self.uses_aux else ()

@@ -88,6 +88,7 @@ class SpaceCharge(BodyForce):
         }
         self.ix = sc.SpaceChargeIndex(
             CHARGE,
+            self.part,
             **{f"p_{k}": v for k, v in reals.items()},
             **{f"i_{k}": v for k, v in ints.items()},
         )
