@@ -3,11 +3,24 @@
 from __future__ import annotations
 
 import copy
+import os
 from typing import Any
 
 import pytest
 
 from taichi_dem.runtime import init_taichi
+
+#: what the environment promises (comma-separated: vulkan, xvfb, sweep); .ci/run sets it, so a
+#: test that needs one of them fails there instead of skipping
+REQUIRED = {w.strip() for w in os.environ.get("TAICHI_DEM_REQUIRE", "").split(",") if w.strip()}
+
+
+def skip_unless_required(what: str, reason: str) -> None:
+    """Skip a test whose dependency is missing, or fail it when TAICHI_DEM_REQUIRE names it."""
+    if what in REQUIRED:
+        pytest.fail(f"{reason} (TAICHI_DEM_REQUIRE={','.join(sorted(REQUIRED))} requires it)")
+    pytest.skip(reason)
+
 
 GLASS = {"youngs_modulus": 4.9e9, "poisson_ratio": 0.23, "density": 2500.0}
 WALL = {"youngs_modulus": 3.9e9, "poisson_ratio": 0.25, "density": 2500.0}

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import skip_unless_required
 
 from taichi_dem import Simulation
 from taichi_dem.runtime import current_arch, init_taichi
@@ -32,7 +33,7 @@ def _vulkan() -> bool:
 def vulkan():
     if not _vulkan():
         init_taichi("cpu", "float64")
-        pytest.skip("no Vulkan device (install mesa-vulkan-drivers)")
+        skip_unless_required("vulkan", "no Vulkan device (install mesa-vulkan-drivers)")
     yield
     init_taichi("cpu", "float64")
 
@@ -81,9 +82,10 @@ def test_vulkan_matches_cpu(vulkan):
     assert np.abs(xv[landed, 0] - xc[landed, 0]).max() < 5e-7
 
 
-@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb not installed")
 def test_gui_opens_a_live_window(tmp_path):
     """--gui opens a live Taichi window on a (virtual) display and the run completes."""
+    if shutil.which("Xvfb") is None:
+        skip_unless_required("xvfb", "Xvfb not installed (apt-get install xvfb)")
     disp = ":97"
     xvfb = subprocess.Popen(
         ["Xvfb", disp, "-screen", "0", "1024x768x24"],

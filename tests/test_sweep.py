@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import skip_unless_required
 
 from taichi_dem.sweep import check_scenes, load_sweep
 from taichi_dem.sweep.cli import main
@@ -31,7 +32,15 @@ try:
     import distributed
 except ImportError:  # the sweep extra is not installed
     distributed = None
-needs_dask = pytest.mark.skipif(distributed is None, reason='needs pip install -e ".[sweep]"')
+
+
+@pytest.fixture
+def dask_available():
+    if distributed is None:
+        skip_unless_required("sweep", 'dask.distributed missing: pip install -e ".[sweep]"')
+
+
+needs_dask = pytest.mark.usefixtures("dask_available")
 
 
 def sweep_file(folder: Path, name: str, **keys: object) -> Path:
