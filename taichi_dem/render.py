@@ -20,17 +20,16 @@ Typical use::
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from PIL import Image, ImageDraw, ImageFont
+
+from .video import VideoWriter, save_png
 
 __all__ = [
     "DEFAULT_PALETTE",
@@ -91,6 +90,10 @@ class Band:
     y_m: float
     color: RGB
     label: str = ""
+
+
+#: boxes flatter than this (height / width) get their overlays outside the box
+FLAT_ASPECT = 0.2
 
 
 @dataclass
@@ -203,8 +206,14 @@ class FrameRenderer:
         self._small_font_px = max(9, round(self._font_px * 0.85))
         self._font = _font(self._font_px)
         self._small_font = _font(self._small_font_px)
+        #: A flat box (height below FLAT_ASPECT of its width, automatic image height) gets its
+        #: overlays in strips outside it: text, title and gauge above, band labels and the
+        #: legend below, so that they never cover the particles.
+        self._flat = view.height_px is None and wy < FLAT_ASPECT * wx
         #: Height of the title strip above the world box (0 without a title).
-        self._title_px = self._font_px + 6 if view.title else 0
+        self._title_px = self._font_px + 6 if (view.title or self._flat) else 0
+        #: Height of the strip below the box (flat boxes: band labels, then the legend).
+        self._bottom_px = 2 * (self._small_font_px + 6) if self._flat else 0
         m = int(view.margin_px)
         top = m + self._title_px
         inner_w = self.width_px - 2 * m
@@ -212,7 +221,7 @@ class FrameRenderer:
             raise ValueError("width_px too small for margin_px")
         if view.height_px is None:
             scale = inner_w / wx
-            self.height_px = round(wy * scale) + m + top
+            self.height_px = round(wy * scale) + m + top + self._bottom_px
             off_x, off_y = float(m), float(top)
         else:
             self.height_px = int(view.height_px)
@@ -421,7 +430,10 @@ class FrameRenderer:
         def width(s: str, f: Any) -> float:
             return float(d.textlength(s, font=f))
 
-        if view.title:
+        if self._flat:
+            self._draw_flat_overlays(d, text, width, (bx0, by0, bx1, by1), text_lines, bar, legend)
+            legend, text_lines, bar = [], [], None
+        elif view.title:
             tx = max(0.5 * (w - width(view.title, font)), 0.0)
             text((tx, max(by0 - self._title_px - 2, 0.0)), view.title, font)
 
@@ -484,113 +496,66 @@ class FrameRenderer:
                 d.ellipse((x0, yy + 2, x0 + sfs - 2, yy + sfs), fill=c, outline=_darker(c), width=1)
                 text((x0 + sfs + 3, yy), s, small)
 
-
-def save_png(img: np.ndarray, path: str | os.PathLike[str], compress_level: int = 3) -> None:
-    """Write an ``(H, W, 3)`` (or ``(H, W)``/``(H, W, 4)``) uint8 array to a PNG file.
-
-    Parent directories are created if missing.
-
-    Args:
-        img: Image array, uint8.
-        path: Output file path.
-        compress_level: zlib level 0-9; 3 is about 1.5x faster than Pillow's 6, ~5% larger.
-    """
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(np.ascontiguousarray(img, dtype=np.uint8)).save(
-        p, format="PNG", compress_level=compress_level
-    )
-
-
-class VideoWriter:
-    """Append RGB frames to an H.264 MP4 (libx264, yuv420p) using imageio's ffmpeg plugin.
-
-    The frame size is fixed by the first frame, rounded up to even numbers (yuv420p needs even
-    sizes) by repeating the last row/column; later frames of another size are cropped or padded
-    to it. Use as a context manager; if an exception escapes the ``with`` block the frames written
-    so far are kept (the file is finalised, not deleted) and the exception propagates.
-    :meth:`close` may be called more than once.
-    """
-
-    def __init__(self, path: str | os.PathLike[str], fps: int = 30, quality: float = 8.0) -> None:
-        """Prepare a writer; the ffmpeg process starts with the first frame.
-
-        Args:
-            path: Output ``.mp4`` path; parent directories are created if missing.
-            fps: Frames per second.
-            quality: imageio quality, 0 (worst) to 10 (best).
-        """
-        self.path = Path(path)
-        self.fps = int(fps)
-        self.quality = float(quality)
-        self.frames_written = 0
-        self._writer: Any = None
-        self._size: tuple[int, int] | None = None  # (H, W), even
-        self._closed = False
-
-    def __enter__(self) -> Self:
-        """Return the writer itself."""
-        return self
-
-    def __exit__(
+    def _draw_flat_overlays(
         self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
+        d: ImageDraw.ImageDraw,
+        text: Any,
+        width: Any,
+        box: tuple[float, float, float, float],
+        text_lines: list[str],
+        bar: tuple[float, float, float, str] | None,
+        legend: list[tuple[int, str]],
     ) -> None:
-        """Finalise the file (also when an exception is propagating)."""
-        self.close()
+        """Overlays of a flat box, outside it: the text lines joined on one line at the top
+        left, the title centred (moved right of the text if they would meet), the gauge as a
+        horizontal bar with its label at the top right; the legend in one row below the band
+        labels, under the box."""
+        bx0, by0, bx1, by1 = box
+        font, small = self._font, self._small_font
+        fs, sfs = self._font_px, self._small_font_px
+        ink, bg = self._ink, self.view.background
+        ty = max(by0 - self._title_px - 2, 0.0)
+        line = "   ".join(text_lines)
+        if line:
+            text((bx0, ty), line, font)
+        right = bx1
+        if bar is not None:
+            value, vmin, vmax, label = float(bar[0]), float(bar[1]), float(bar[2]), str(bar[3])
+            if not vmax > vmin:
+                vmax = vmin + 1.0
+            gw, gh = max(60.0, 6.0 * fs), max(6.0, 0.5 * fs)
+            gx1 = bx1
+            gx0 = gx1 - gw
+            gy0 = ty + 0.5 * (fs - gh) + 2
+            gy1 = gy0 + gh
 
-    def _fit(self, img: np.ndarray) -> np.ndarray:
-        """Return ``img`` as contiguous uint8 RGB of the video size (crop or edge-pad)."""
-        a = np.asarray(img)
-        if a.ndim == 2:
-            a = np.repeat(a[:, :, None], 3, axis=2)
-        elif a.shape[2] == 4:
-            a = a[:, :, :3]
-        if a.dtype != np.uint8:
-            a = np.clip(a, 0, 255).astype(np.uint8)
-        if self._size is None:
-            self._size = (a.shape[0] + a.shape[0] % 2, a.shape[1] + a.shape[1] % 2)
-        th, tw = self._size
-        a = a[:th, :tw]
-        ph, pw = th - a.shape[0], tw - a.shape[1]
-        if ph or pw:
-            a = np.pad(a, ((0, ph), (0, pw), (0, 0)), mode="edge")
-        return np.ascontiguousarray(a)
+            def vx(v: float) -> float:
+                return gx0 + (min(max(v, vmin), vmax) - vmin) / (vmax - vmin) * gw
 
-    def append(self, img: np.ndarray) -> None:
-        """Append one ``(H, W, 3)`` uint8 frame.
-
-        Raises:
-            RuntimeError: If the writer was closed.
-        """
-        if self._closed:
-            raise RuntimeError(f"VideoWriter for {self.path} is closed")
-        frame = self._fit(img)
-        if self._writer is None:
-            import imageio.v2 as iio
-
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = iio.get_writer(
-                str(self.path),
-                format="FFMPEG",  # type: ignore[arg-type]
-                mode="I",
-                fps=self.fps,
-                codec="libx264",
-                pixelformat="yuv420p",
-                quality=self.quality,
-                macro_block_size=1,
-                ffmpeg_log_level="error",
-            )
-        self._writer.append_data(frame)
-        self.frames_written += 1
-
-    def close(self) -> None:
-        """Finalise the MP4. Safe to call more than once; a writer with no frames writes no file."""
-        if self._closed:
-            return
-        self._closed = True
-        writer, self._writer = self._writer, None
-        if writer is not None:
-            writer.close()
+            base = 0.0 if vmin <= 0.0 <= vmax else vmin
+            xa, xb = sorted((vx(base), vx(value)))
+            d.rectangle((gx0, gy0, gx1, gy1), fill=_blend(bg, ink, 0.08))
+            if xb - xa >= 0.5:
+                d.rectangle((xa, gy0, xb, gy1), fill=_BAR_POSITIVE if value >= 0 else _BAR_NEGATIVE)
+            d.rectangle((gx0, gy0, gx1, gy1), outline=ink, width=1)
+            if vmin < 0.0 < vmax:
+                x0 = float(round(vx(0.0)))
+                d.line((x0, gy0 - 2, x0, gy1 + 2), fill=ink, width=1)
+            lw = width(label, small)
+            text((gx0 - 8.0 - lw, ty + 0.5 * (fs - sfs)), label, small)
+            right = gx0 - 16.0 - lw
+        if self.view.title:
+            tw = width(self.view.title, font)
+            tx = 0.5 * (bx0 + bx1 - tw)
+            if line:
+                tx = max(tx, bx0 + width(line, font) + 2.0 * fs)
+            if tx + tw <= right:
+                text((tx, ty), self.view.title, font)
+        if legend:
+            yy = by1 + 2.0 + (sfs + 6)
+            x = bx0
+            for k, s in legend:
+                c = self._palette_t[int(k) % len(self._palette_t)]
+                d.ellipse((x, yy + 2, x + sfs - 2, yy + sfs), fill=c, outline=_darker(c), width=1)
+                text((x + sfs + 3, yy), s, small)
+                x += sfs + 3 + width(s, small) + 1.5 * sfs

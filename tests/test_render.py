@@ -177,3 +177,26 @@ def test_video_kept_on_exception_and_close_twice(tmp_path: Path) -> None:
     assert n == 3 and shape == (64, 64, 3)
     with pytest.raises(RuntimeError):
         video.append(np.zeros((64, 64, 3), np.uint8))
+
+
+def test_flat_box_keeps_overlays_off_the_particles() -> None:
+    """A box 20x wider than tall (a developed toner layer over several image periods): text,
+    title, gauge, band label and legend are drawn in strips above and below the box, so the
+    box's pixels are the same with and without them, and the overlays do change the image.
+    Reference: the same frame rendered without overlays."""
+    band = Band(0.8, 1.2, 0.0, (230, 190, 40), "image area")
+    bare = FrameRenderer(SceneView(0.0, 2.0, 0.0, 0.1, width_px=800, bands=[band]))
+    fr = FrameRenderer(SceneView(0.0, 2.0, 0.0, 0.1, width_px=800, title="flat", bands=[band]))
+    assert fr.height_px == bare.height_px
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0.0, 2.0, 300), rng.uniform(0.0, 0.1, 300)
+    plain = fr.render(x, y, 0.005, 0)
+    full = fr.render(
+        x, y, 0.005, 0,
+        text_lines=["t = 1 ms", "step 10"], bar=(1200.0, -300.0, 1200.0, "roll +1200 V"),
+        legend=[(0, "small"), (1, "large")],
+    )  # fmt: skip
+    px, py = fr.world_to_px([0.0, 2.0], [0.1, 0.0])
+    inside = (slice(int(py[0]) + 1, int(py[1])), slice(int(px[0]) + 1, int(px[1])))
+    assert np.array_equal(plain[inside], full[inside])
+    assert (plain != full).any(axis=2).sum() > 500  # the overlays are drawn (outside)
