@@ -569,3 +569,14 @@ def test_threads_must_be_positive(capsys, value):
     assert (
         f"argument --threads: got {value!r}; valid: a whole number of CPU threads, 1 or more" in err
     )
+
+
+def test_scene_key_reference_is_current():
+    """docs/scene_keys.md is what `python -m taichi_dem --schema` prints (regenerate it with
+    that command when a key changes). Reference: the schema declared in taichi_dem.config."""
+    from pathlib import Path
+
+    from taichi_dem.config import schema_markdown
+
+    doc = Path(__file__).resolve().parent.parent / "docs" / "scene_keys.md"
+    assert doc.read_text() == schema_markdown() + "\n"
