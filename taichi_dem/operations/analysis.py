@@ -71,22 +71,100 @@ class Development(Operation):
         return {"development": toner.development_summary(sim, f)}
 
 
+def _field_plots_worker(params: Any, v_low: float, waveform: Any, out: str, errors: Any) -> None:
+    """Plot process: potential.png and waveform.png (matplotlib, no Taichi), each written to
+    a temporary name and renamed; an error goes to the parent as one line."""
+    import os
+    import signal
+    from pathlib import Path
+
+    try:
+        os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main process
+    except OSError:
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        from ..toner_plots import plot_potential, plot_waveform
+
+        folder = Path(out)
+        for name, plot in (
+            ("potential.png", lambda p: plot_potential(params, v_low, p)),
+            ("waveform.png", lambda p: plot_waveform(waveform, p)),
+        ):
+            tmp = folder / f".{name}.tmp.png"
+            try:
+                plot(tmp)
+                os.replace(tmp, folder / name)
+            finally:
+                if tmp.exists():
+                    tmp.unlink()
+    except OSError as exc:
+        errors.put(f"writing plots in {out}: {exc.strerror or exc}")
+    except Exception as exc:  # reported to the main process, which stops the run
+        errors.put(f"writing plots in {out}: {type(exc).__name__}: {exc}")
+
+
 class FieldPlots(Operation):
-    """potential.png (Fig. 10) and waveform.png (Fig. 8) of a toner scene, at the start."""
+    """potential.png (Fig. 10) and waveform.png (Fig. 8) of a toner scene, drawn at the start
+    in a separate process (matplotlib and the field grid take ~1-2 s) while the run steps."""
 
     trigger = Trigger(at_start=True)
     files = ("potential.png", "waveform.png")
 
+    def __init__(self) -> None:
+        self._proc: Any = None
+        self._errors: Any = None
+
     def act(self, run: Run) -> None:
         if run.resumed and (run.out / "waveform.png").exists():
             return
-        from ..toner_plots import plot_potential, plot_waveform
+        import multiprocessing as mp
 
         sim = run.sim
+        ctx = mp.get_context("spawn")
+        self._errors = ctx.Queue()
+        args = (
+            sim.field_params,
+            sim.scene.forces.electrostatic.v_low,
+            sim.waveform,
+            str(run.out),
+            self._errors,
+        )
+        self._proc = ctx.Process(target=_field_plots_worker, args=args, daemon=True)
+        self._proc.start()
+
+    def _error(self) -> str | None:
+        import queue
+
         try:
-            plot_potential(
-                sim.field_params, sim.scene.forces.electrostatic.v_low, run.out / "potential.png"
-            )
-            plot_waveform(sim.waveform, run.out / "waveform.png")
-        except OSError as exc:
-            raise OutputError(f"writing plots in {run.out}: {exc.strerror or exc}") from None
+            return str(self._errors.get_nowait())
+        except queue.Empty:
+            return None
+
+    def _collect(self) -> str | None:
+        """Join the finished plot process; its error, if it had one."""
+        code = self._proc.exitcode
+        self._proc = None
+        msg = self._error()
+        if msg is None and code not in (0, None):
+            msg = f"the plot process stopped with exit code {code} (potential.png, waveform.png)"
+        return msg
+
+    def check(self, run: Run) -> None:
+        if self._proc is not None and not self._proc.is_alive():
+            self._proc.join()
+            msg = self._collect()
+            if msg:
+                raise OutputError(msg)
+
+    def finish(self, run: Run) -> None:
+        if self._proc is None:
+            return
+        self._proc.join(timeout=300)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join()
+        msg = self._collect()
+        if msg and run.status in ("completed", "running"):
+            raise OutputError(msg)
