@@ -1,0 +1,155 @@
+"""The engine against an earlier version of itself: set-up and compile of a first and a second
+Simulation of the same structure, and stepping speed of the packing scene and a dense bed.
+
+    python benchmarks/before_after.py --baseline ../wt-baseline          # an older checkout
+    python benchmarks/before_after.py --baseline ../wt-baseline --bed 100000 --repeats 3
+
+Each tree runs in its own process (``PYTHONPATH=<tree>``, this script with ``--worker``), one
+after the other on the same machine in the same invocation, with the same workloads:
+
+- ``first``: set-up (``Simulation(configs/packing.yaml)``) and compile (its first step),
+  with Taichi's offline cache warm (an untimed warm-up process of each tree runs first); then
+  ``second``: a second Simulation of the same structure with another dt (0.90-0.91x, drawn
+  at random so that no cache holds kernels for it), set-up and first step.
+- ``packing``: stepping the paper's packing scene (149 particles, 220,000 steps in one
+  ``advance`` call, no output), fused layout, one thread; median of ``--repeats`` fresh
+  simulations (set-up and compile excluded) with min-max.
+- ``bed``: the hexagonal bed of :func:`taichi_dem.beds.bed_particles` (Table 1 materials,
+  Hertz, friction, rotation, gravity) of ``--bed`` particles in float64, fused (1 thread) and
+  parallel (all threads): ``--warmup`` steps, then ``--steps`` timed, median of ``--repeats``
+  with min-max; contacts per particle (pairs and wall contacts / N) at the end.
+
+Timing is wall clock on a shared machine: compare within one run (10-20 % noise).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve()
+ROOT = HERE.parent.parent
+
+
+def _worker(args: argparse.Namespace) -> dict:
+    from taichi_dem import Simulation
+    from taichi_dem.beds import bed_particles, bed_scene
+
+    packing = str(ROOT / "configs" / "packing.yaml")
+    out: dict = {}
+    t0 = time.perf_counter()
+    sim = Simulation(packing, threads=1)
+    t1 = time.perf_counter()
+    sim.advance(1)
+    t2 = time.perf_counter()
+    # another dt, new to Taichi's offline cache (an engine that bakes dt into its kernels
+    # compiles them again; one that reads it at run time compiles nothing)
+    dt = sim.scene.simulation.dt * (0.9 + 0.01 * random.random())
+    second = Simulation(packing, overrides=[f"simulation.dt={dt!r}"], threads=1)
+    t3 = time.perf_counter()
+    second.advance(1)
+    t4 = time.perf_counter()
+    out["first"] = {"setup_s": t1 - t0, "compile_s": t2 - t1}
+    out["second"] = {"setup_s": t3 - t2, "compile_s": t4 - t3}
+    del second
+    if args.quick_only:
+        return out
+    rates = []
+    for _ in range(args.repeats):
+        s = Simulation(packing, threads=1)
+        s.advance(1)
+        t = time.perf_counter()
+        s.advance(219_999)
+        rates.append(s.n * 219_999 / (time.perf_counter() - t))
+    out["packing"] = {"n": s.n, "rates": rates}
+    if args.bed:
+        p, width = bed_particles(args.bed, seed=0)
+        for mode, threads in (("fused", 1), ("parallel", None)):
+            scene = bed_scene(width, "float64")
+            scene["simulation"]["mode"] = mode
+            b = Simulation(scene, particles=p, threads=threads)
+            b.advance(args.warmup)
+            r = []
+            for _ in range(args.repeats):
+                t = time.perf_counter()
+                b.advance(args.steps)
+                r.append(b.n * args.steps / (time.perf_counter() - t))
+            d = b.diagnostics()
+            out[f"bed_{mode}"] = {
+                "n": b.n,
+                "rates": r,
+                "contacts_per_particle": d["contacts"] / b.n,
+            }
+            del b
+    return out
+
+
+def _run_tree(tree: Path, args: argparse.Namespace, quick_only: bool = False) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    cmd = [sys.executable, str(HERE), "--worker", "--repeats", str(args.repeats)]
+    cmd += ["--bed", str(args.bed), "--warmup", str(args.warmup), "--steps", str(args.steps)]
+    if quick_only:
+        cmd.append("--quick-only")
+    r = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{tree}: the worker failed:\n{r.stderr[-2000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _cell(rates: list[float]) -> str:
+    m = statistics.median(rates) / 1e6
+    return f"{m:.2f} ({min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f})"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--baseline", type=Path, help="the older checkout to compare with")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--bed", type=int, default=100_000, help="bed particles (0: no bed rows)")
+    ap.add_argument("--warmup", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--quick-only", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(_worker(args)))
+        return
+    if args.baseline is None or not (args.baseline / "taichi_dem").is_dir():
+        raise SystemExit(f"--baseline: {args.baseline} is not a taichi_dem checkout")
+    trees = {"before": args.baseline.resolve(), "after": ROOT}
+    res = {}
+    for name, tree in trees.items():
+        _run_tree(tree, args, quick_only=True)  # warms Taichi's offline cache for this tree
+        res[name] = _run_tree(tree, args)
+    print(f"# engine before ({trees['before']}) and after ({trees['after']})\n")
+    print("| | before | after |\n|---|---|---|")
+    for key in ("first", "second"):
+        for part in ("setup_s", "compile_s"):
+            b, a = res["before"][key][part], res["after"][key][part]
+            print(f"| {key} Simulation {part[:-2]} s | {b:.2f} | {a:.2f} |")
+    rows = [("packing", "packing scene, fused, 1 thread")]
+    if args.bed:
+        rows += [("bed_fused", f"bed {args.bed:,}, fused, 1 thread")]
+        rows += [("bed_parallel", f"bed {args.bed:,}, parallel, all threads")]
+    for key, label in rows:
+        b, a = res["before"][key], res["after"][key]
+        ratio = statistics.median(a["rates"]) / statistics.median(b["rates"])
+        extra = ""
+        if "contacts_per_particle" in a:
+            cb, ca = b["contacts_per_particle"], a["contacts_per_particle"]
+            extra = f" (contacts/particle {cb:.2f} / {ca:.2f})"
+        print(f"| {label}: M particle-steps/s{extra} | {_cell(b['rates'])} | "
+              f"{_cell(a['rates'])} (x{ratio:.2f}) |")  # fmt: skip
+    print(f"\nmedian of {args.repeats} (min-max); bed: {args.warmup} steps, then {args.steps} "
+          "timed per repeat")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
