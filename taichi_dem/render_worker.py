@@ -9,14 +9,24 @@ from pathlib import Path
 from typing import Any
 
 
+def can_spawn() -> bool:
+    """Whether this process may start worker processes (a daemonic one, such as a dask
+    worker, may not: its outputs are then made in a thread of its own)."""
+    import multiprocessing as mp
+
+    return not mp.current_process().daemon
+
+
 def render_worker(jobs: Any, errors: Any, setup: dict[str, Any]) -> None:
-    """Render process: draw, save and encode frames until told to stop (None)."""
-    try:
-        os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main process
-    except OSError:
-        pass
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    """Render process (or thread, ``setup['in_thread']``): draw, save and encode frames
+    until told to stop (None)."""
+    if not setup.get("in_thread"):
+        try:
+            os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main one
+        except OSError:
+            pass
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     from .render import FrameRenderer, VideoWriter, save_png
 
     renderer = FrameRenderer(setup["view"])

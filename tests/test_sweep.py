@@ -61,7 +61,7 @@ def rows(path: Path) -> dict[str, dict[str, str]]:
 def cluster():
     """A LocalCluster of 2 single-threaded worker processes, reached by its address."""
     if distributed is None:
-        pytest.skip('needs pip install -e ".[sweep]"')
+        skip_unless_required("sweep", 'dask.distributed missing: pip install -e ".[sweep]"')
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as c:
@@ -177,11 +177,17 @@ def test_local_cluster_sweep_failure_and_restart(tmp_path, capsys, cluster):
 
 def test_scheduler_address(tmp_path, cluster):
     """--scheduler ADDRESS runs a grid on the cluster started here; every run completes with
-    steps = end_time / dt = 2000."""
+    steps = end_time / dt = 2000, with its frames, video and field plots (a dask worker is a
+    daemonic process, which may not start the render process: they are made in threads)."""
     path = sweep_file(tmp_path, "r", grid={"forces.electrostatic.v_high": [900, 1200]})
     address = cluster.scheduler_address
-    assert main([str(path), "--scheduler", address, "--no-frames", "--quiet"]) == 0
+    assert main([str(path), "--scheduler", address, "--quiet"]) == 0
     table = rows(tmp_path / "r" / "sweep.csv")
     assert [r["forces.electrostatic.v_high"] for r in table.values()] == ["900", "1200"]
     assert {r["status"] for r in table.values()} == {"completed"}
     assert {r["steps"] for r in table.values()} == {"2000"}
+    for run_id in table:
+        run = tmp_path / "r" / "runs" / run_id
+        assert len(list((run / "frames").glob("frame_*.png"))) == 3  # frames 0, 1, 2
+        assert (run / "toner.mp4").stat().st_size > 1000
+        assert (run / "potential.png").stat().st_size > 0

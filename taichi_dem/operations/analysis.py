@@ -71,19 +71,22 @@ class Development(Operation):
         return {"development": toner.development_summary(sim, f)}
 
 
-def _field_plots_worker(params: Any, v_low: float, waveform: Any, out: str, errors: Any) -> None:
-    """Plot process: potential.png and waveform.png (matplotlib, no Taichi), each written to
-    a temporary name and renamed; an error goes to the parent as one line."""
+def _field_plots_worker(
+    params: Any, v_low: float, waveform: Any, out: str, errors: Any, own_process: bool
+) -> None:
+    """Plot process (or thread): potential.png and waveform.png (matplotlib, no Taichi), each
+    written to a temporary name and renamed; an error goes to the parent as one line."""
     import os
     import signal
     from pathlib import Path
 
-    try:
-        os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main process
-    except OSError:
-        pass
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if own_process:
+        try:
+            os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main one
+        except OSError:
+            pass
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
         from ..toner_plots import plot_potential, plot_waveform
 
@@ -120,19 +123,24 @@ class FieldPlots(Operation):
         if run.resumed and (run.out / "waveform.png").exists():
             return
         import multiprocessing as mp
+        import queue
+        import threading
+
+        from ..render_worker import can_spawn
 
         sim = run.sim
-        ctx = mp.get_context("spawn")
-        self._errors = ctx.Queue()
-        args = (
-            sim.field_params,
-            sim.scene.forces.electrostatic.v_low,
-            sim.waveform,
-            str(run.out),
-            self._errors,
-        )
-        self._proc = ctx.Process(target=_field_plots_worker, args=args, daemon=True)
-        self._proc.start()
+        es = sim.scene.forces.electrostatic
+        spawn = can_spawn()
+        self._errors = mp.get_context("spawn").Queue() if spawn else queue.Queue()
+        args = (sim.field_params, es.v_low, sim.waveform, str(run.out), self._errors, spawn)
+        proc: Any
+        if spawn:
+            proc = mp.get_context("spawn").Process(target=_field_plots_worker, args=args)
+        else:  # a daemonic process (a sweep's dask worker): a thread instead
+            proc = threading.Thread(target=_field_plots_worker, args=args)
+        proc.daemon = True
+        proc.start()
+        self._proc = proc
 
     def _error(self) -> str | None:
         import queue
@@ -144,7 +152,7 @@ class FieldPlots(Operation):
 
     def _collect(self) -> str | None:
         """Join the finished plot process; its error, if it had one."""
-        code = self._proc.exitcode
+        code = getattr(self._proc, "exitcode", 0)
         self._proc = None
         msg = self._error()
         if msg is None and code not in (0, None):
@@ -162,7 +170,7 @@ class FieldPlots(Operation):
         if self._proc is None:
             return
         self._proc.join(timeout=300)
-        if self._proc.is_alive():
+        if self._proc.is_alive() and hasattr(self._proc, "terminate"):
             self._proc.terminate()
             self._proc.join()
         msg = self._collect()

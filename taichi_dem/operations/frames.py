@@ -14,13 +14,14 @@ import math
 import multiprocessing as mp
 import os
 import queue
+import threading
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..render import Band, SceneView
-from ..render_worker import render_worker
+from ..render_worker import can_spawn, render_worker
 from .base import Operation, OutputError, Run, Trigger
 
 
@@ -75,6 +76,8 @@ class Frames(Operation):
         self.png, self.video, self.gui = png, video, gui
         self.count = 0
         self._proc: Any = None
+        self._jobs: Any = None
+        self._errors: Any = None
         self._live: Any = None
         self._done = False
 
@@ -112,11 +115,17 @@ class Frames(Operation):
             "parent_pid": os.getpid(),
         }
         if self.png or (self.video and not run.resumed):
-            ctx = mp.get_context("spawn")
-            self._jobs = ctx.Queue(maxsize=8)
-            self._errors = ctx.Queue()
-            self._proc = ctx.Process(target=render_worker, args=(self._jobs, self._errors, setup))
-            self._proc.daemon = True
+            if can_spawn():
+                ctx = mp.get_context("spawn")
+                self._jobs = ctx.Queue(maxsize=8)
+                self._errors = ctx.Queue()
+                args = (self._jobs, self._errors, setup)
+                self._proc = ctx.Process(target=render_worker, args=args, daemon=True)
+            else:  # a daemonic process (a sweep's dask worker): a thread instead
+                self._jobs, self._errors = queue.Queue(maxsize=8), queue.Queue()
+                setup.update(in_thread=True, parent_pid=os.getppid())
+                args = (self._jobs, self._errors, setup)
+                self._proc = threading.Thread(target=render_worker, args=args, daemon=True)
             self._proc.start()
         if self.gui:
             from .live_view import LiveView
@@ -169,7 +178,7 @@ class Frames(Operation):
         except queue.Full:
             pass
         self._proc.join(timeout=600)
-        if self._proc.is_alive():
+        if self._proc.is_alive() and hasattr(self._proc, "terminate"):
             self._proc.terminate()
         errors = []
         while True:
