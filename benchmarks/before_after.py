@@ -5,15 +5,16 @@ Simulation of the same structure, and stepping speed of the packing scene and a 
     python benchmarks/before_after.py --baseline ../wt-baseline --bed 100000 --repeats 3
 
 Each tree runs in its own process (``PYTHONPATH=<tree>``, this script with ``--worker``), one
-after the other on the same machine in the same invocation, with the same workloads:
+repeat per process, the trees interleaved (before, after, before, ...) so that both see the
+same load of the machine, in the same invocation, with the same workloads:
 
 - ``first``: set-up (``Simulation(configs/packing.yaml)``) and compile (its first step),
   with Taichi's offline cache warm (an untimed warm-up process of each tree runs first); then
   ``second``: a second Simulation of the same structure with another dt (0.90-0.91x, drawn
   at random so that no cache holds kernels for it), set-up and first step.
 - ``packing``: stepping the paper's packing scene (149 particles, 220,000 steps in one
-  ``advance`` call, no output), fused layout, one thread; median of ``--repeats`` fresh
-  simulations (set-up and compile excluded) with min-max.
+  ``advance`` call, no output), fused layout, one thread; median of ``--repeats`` processes
+  (set-up and compile excluded) with min-max; ``first`` and ``second`` are from the first.
 - ``bed``: the hexagonal bed of :func:`taichi_dem.beds.bed_particles` (Table 1 materials,
   Hertz, friction, rotation, gravity) of ``--bed`` particles in float64, fused (1 thread) and
   parallel (all threads): ``--warmup`` steps, then ``--steps`` timed, median of ``--repeats``
@@ -93,7 +94,7 @@ def _worker(args: argparse.Namespace) -> dict:
 
 def _run_tree(tree: Path, args: argparse.Namespace, quick_only: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    cmd = [sys.executable, str(HERE), "--worker", "--repeats", str(args.repeats)]
+    cmd = [sys.executable, str(HERE), "--worker", "--repeats", "1"]
     cmd += ["--bed", str(args.bed), "--warmup", str(args.warmup), "--steps", str(args.steps)]
     if quick_only:
         cmd.append("--quick-only")
@@ -124,10 +125,19 @@ def main() -> None:
     if args.baseline is None or not (args.baseline / "taichi_dem").is_dir():
         raise SystemExit(f"--baseline: {args.baseline} is not a taichi_dem checkout")
     trees = {"before": args.baseline.resolve(), "after": ROOT}
-    res = {}
-    for name, tree in trees.items():
+    for tree in trees.values():
         _run_tree(tree, args, quick_only=True)  # warms Taichi's offline cache for this tree
-        res[name] = _run_tree(tree, args)
+    # repeats interleaved (before, after, before, ...): both trees see the same machine load
+    res: dict = {}
+    for rep in range(args.repeats):
+        for name, tree in trees.items():
+            one = _run_tree(tree, args)
+            if rep == 0:
+                res[name] = one
+                continue
+            for key, row in one.items():
+                if "rates" in row:
+                    res[name][key]["rates"] += row["rates"]
     print(f"# engine before ({trees['before']}) and after ({trees['after']})\n")
     print("| | before | after |\n|---|---|---|")
     for key in ("first", "second"):
