@@ -265,7 +265,8 @@ class Engine:
             if ok(d):
                 prepare(d, step)
                 for i in range(d.iprm[ti.static(L.i_n)]):  # index order: sequential in memory
-                    pair_pass(d, i)
+                    if d.nbc[i] > 0:  # a particle without listed partners adds nothing
+                        pair_pass(d, i)
                 for i in range(d.iprm[ti.static(L.i_n)]):
                     integrate(d, i, step, s)
 
