@@ -1,217 +1,220 @@
-"""Speed benchmarks; prints a Markdown table (and writes it to renders/bench/bench.md).
+"""Speed benchmarks of taichi_dem: Markdown tables printed, written to renders/bench/ (bench.md,
+bench.json) and, with --readme, into README.md's benchmark block.
 
-    python benchmarks/bench.py            # the full table (about 10 min on 2 cores)
-    python benchmarks/bench.py --quick    # smaller sizes, for a smoke check
-    python benchmarks/bench.py --arch cuda --only beds
+    PYTHONPATH=$PWD python benchmarks/bench.py --quick          # a few minutes
+    PYTHONPATH=$PWD python benchmarks/bench.py                  # the full table
+    PYTHONPATH=$PWD python benchmarks/bench.py --only beds lammps --readme
 
-Rows:
-- the paper's packing scene (220,000 steps), compile and stepping apart (no output written),
-  float64 and float32, and with the electrostatic kernel compiled in but switched off (zero
-  charge), to show what compiling only what a scene needs saves;
-- settled dense bidisperse beds (Table 1 materials, friction, history, rotation) of 1e3,
-  1e4, 1e5 (and 1e6, float32) particles: particle-steps per second per kernel layout and
-  thread count, contacts per particle, bytes of Taichi fields per particle;
-- the toner scene (one period) and the field kernel alone (ns per particle per step at 50
-  terms, direct and recurrence evaluation, and their largest difference).
-Timing is wall-clock (taichi_dem.timing.timed) after a warm-up call that compiles the kernels.
+Tables (``--only`` picks some; the others are kept from the previous bench.json):
+
+- ``cli``: the packing and toner scenes end to end through ``python -m taichi_dem SCENE
+  --out DIR``, split as their ``summary.json`` reports it (startup, setup, compile,
+  stepping, output, total), warm offline cache;
+- ``api``: the same scenes stepped through the API (setup, compile, stepping apart);
+- ``beds``: settled beds (``make_beds.py``, cached outside git) of 1e3-1e6 particles: fused
+  layout on 1 thread, parallel on 1 and 2 threads, float64 and float32;
+- ``compile``: setup and compile of a first and a second Simulation of the same structure in
+  fresh processes, offline cache warm (and off, in the full run);
+- ``field``: the 50-term development field, direct and recurrence, ns per particle per step
+  and the differences, with the field magnitude measured;
+- ``lammps``: LAMMPS (``pip install "lammps[mpi]"``, see benchmarks/lammps/README.md) on the
+  same float64 beds, 1 and 2 ranks, both pair styles, and the ratio table ours / LAMMPS per
+  core; skipped with a note when LAMMPS is not installed.
+
+Every row is the median of at least 3 repeats with min-max (wall clock,
+taichi_dem.timing). Timings on a shared machine are noisy: each table records the load
+average at its start and end.
 """
 
+from __future__ import annotations
+
 import argparse
-import resource
+import json
+import os
+import platform
+import subprocess
+import sys
 import time
 from pathlib import Path
+from typing import Any
 
-import numpy as np
-import taichi as ti
-
-from taichi_dem import Simulation
-from taichi_dem.beds import bed_particles, bed_scene
-from taichi_dem.runtime import init_taichi
-from taichi_dem.timing import timed
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_beds as B  # noqa: E402
+import bench_scenes as S  # noqa: E402
+import taichi as ti  # noqa: E402
+from bench_table import Table, render_document  # noqa: E402
+from compile_probe import CASES  # noqa: E402
+from make_beds import cache_dir  # noqa: E402
+from readme_table import ORDER, rewritten  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-ROWS: list[str] = []
+GROUPS = ("cli", "api", "beds", "compile", "field", "lammps")
 
 
-def emit(line: str) -> None:
-    ROWS.append(line)
-    print(line, flush=True)
+def machine() -> dict[str, Any]:
+    """CPU model, logical CPUs, memory, Taichi and Python versions."""
+    cpu = platform.processor() or platform.machine()
+    mem = None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                mem = round(int(line.split()[1]) / 2**20, 1)
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "memory_gib": mem,
+        "taichi": ".".join(map(str, ti.__version__)),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
 
 
-def field_bytes_per_particle(sim: Simulation) -> float:
-    """Bytes of all Taichi fields of the engine divided by the particle count."""
-    total = 0
-    for v in vars(sim.engine).values():
-        if isinstance(v, (ti.ScalarField, ti.MatrixField)):
-            elems = int(np.prod(v.shape)) if v.shape else 1
-            comps = v.n * v.m if isinstance(v, ti.MatrixField) else 1
-            size = 8 if v.dtype in (ti.f64, ti.i64) else 4
-            total += elems * comps * size
-    return total / sim.n
+def commit() -> tuple[str, bool]:
+    """Short commit of the repository and whether tracked files have local changes."""
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+            capture_output=True, text=True, check=True,
+        ).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, check=True,
+        ).stdout.strip()  # fmt: skip
+        return head, bool(dirty)
+    except (OSError, subprocess.CalledProcessError):
+        return "?", False
 
 
-def packing_rows(arch: str) -> None:
-    emit("\n## Packing scene (149 particles, 220,000 steps, no output)\n")
-    emit("| variant | precision | layout | compile s | stepping s | particle-steps/s |")
-    emit("|---|---|---|---|---|---|")
-    variants = [("paper scene", "float64", []), ("paper scene", "float32", [])]
-    off = [
-        "forces.electrostatic={v_charge: 0.0, v_high: 0.0, v_low: 0.0}",
-        "particles.0.charge_to_mass=0.0",
-    ]
-    variants.append(("+ electrostatics compiled in, zero charge", "float64", off))
-    for name, prec, extra in variants:
-        init_taichi(arch, prec)
-        with timed() as compile_t:
-            sim = Simulation(
-                ROOT / "configs/packing.yaml",
-                overrides=[f"simulation.precision={prec}", *extra],
-                arch=arch,
-            )
-            sim.advance(1)
-        compile_s = compile_t.seconds
-        total = sim.scene.simulation.n_steps - 1
-        with timed() as run_t:
-            while sim.step_count < total + 1:
-                sim.advance(min(400, total + 1 - sim.step_count))  # 550 chunks, as in a real run
-        run_s = run_t.seconds
-        emit(
-            f"| {name} | {prec} | {sim.mode} | {compile_s:.2f} | {run_s:.2f} | "
-            f"{sim.n * total / run_s / 1e6:.2f} M |"
-        )
+class Runner:
+    """Runs table makers, stamping each table with its run (date, load, commit, seconds)."""
 
+    def __init__(self, quick: bool, copy_gbs: float) -> None:
+        self.quick = quick
+        self.copy_gbs = copy_gbs
+        self.head, self.dirty = commit()
+        self.tables: dict[str, Table] = {}
 
-def bed_rows(arch: str, sizes: list[int], big: bool) -> None:
-    emit("\n## Settled dense bidisperse beds (Table 1 materials, Hertz + friction + rotation)\n")
-    emit(
-        "| particles | precision | layout | threads | contacts/particle | particle-steps/s "
-        "| field bytes/particle |"
-    )
-    emit("|---|---|---|---|---|---|---|")
-    configs = []
-    for n in sizes:
-        for prec in ("float64", "float32"):
-            if arch == "cpu":
-                configs += [
-                    (n, prec, "fused", 1),
-                    (n, prec, "parallel", 1),
-                    (n, prec, "parallel", 2),
-                ]
-            else:
-                configs += [(n, prec, "parallel", None)]
-    if big:
-        configs.append((1_000_000, "float32", "fused" if arch == "cpu" else "parallel", 1))
-    for n, prec, mode, threads in configs:
-        init_taichi(arch, prec, threads)
-        p, width = bed_particles(n)
-        s = bed_scene(width, prec)
-        s["simulation"]["mode"] = mode
-        sim = Simulation(s, particles=p, arch=arch, threads=threads)
-        settle = max(200, min(2000, int(2e8 / n)))
-        sim.advance(settle)
-        steps = max(50, int(3e7 / n))
-        with timed(sync=ti.sync if arch != "cpu" else None) as w:
-            sim.advance(steps)
-        el = w.seconds
-        c = sim.diagnostics()["contacts"] / n
-        emit(
-            f"| {n:,} | {prec} | {mode} | {threads or '-'} | {c:.2f} | "
-            f"{n * steps / el / 1e6:.2f} M | {field_bytes_per_particle(sim):.0f} |"
-        )
-        del sim
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    emit(f"\nPeak resident memory of this process: {rss:.0f} MiB.")
-
-
-def _field_kernel(efield, px, py, real):
-    """A kernel evaluating the field func at every point (out is attached to it)."""
-    out = ti.Vector.field(2, real, px.shape[0])
-
-    @ti.kernel
-    def run(vdev: float):
-        for i in px:
-            out[i] = efield(px[i], py[i], vdev)
-
-    run.out = out
-    return run
-
-
-def toner_rows(arch: str) -> None:
-    from taichi_dem.electrostatics import FieldParams, make_taichi_field
-
-    emit("\n## Toner scene and field kernel\n")
-    emit("| case | precision | compile s | stepping s | particle-steps/s |")
-    emit("|---|---|---|---|---|")
-    for prec in ("float64", "float32"):
-        init_taichi(arch, prec)
-        with timed() as compile_t:
-            sim = Simulation(
-                ROOT / "configs/toner.yaml", overrides=[f"simulation.precision={prec}"], arch=arch
-            )
-            sim.advance(1)
-        compile_s = compile_t.seconds
-        total = sim.scene.simulation.n_steps - 1
-        with timed() as w:
-            sim.advance(total)
-        el = w.seconds
-        emit(
-            f"| toner, one period (45 toner, 50,000 steps) | {prec} | {compile_s:.2f} | "
-            f"{el:.2f} | {sim.n * total / el / 1e6:.2f} M |"
-        )
-    emit(
-        "\n| field kernel, 50 terms | precision | ns per particle per step | "
-        "max abs difference to direct, V/m |"
-    )
-    emit("|---|---|---|---|")
-    npts, reps = 100_000, 20
-    rng = np.random.default_rng(0)
-    xs = rng.uniform(-200e-6, 200e-6, npts)
-    ys = rng.uniform(2.5e-6, 197.5e-6, npts)
-    for prec in ("float64", "float32"):
-        init_taichi(arch, prec)
-        real = ti.f32 if prec == "float32" else ti.f64
-        px = ti.field(real, npts)
-        py = ti.field(real, npts)
-        px.from_numpy(xs.astype(np.float32 if prec == "float32" else np.float64))
-        py.from_numpy(ys.astype(np.float32 if prec == "float32" else np.float64))
-        results = {}
-        for method in ("direct", "recurrence"):
-            run = _field_kernel(make_taichi_field(FieldParams(), method), px, py, real)
-            run(-300.0)
-            ti.sync()
-            with timed(sync=ti.sync) as w:
-                for _ in range(reps):
-                    run(-300.0)
-            el = w.seconds
-            results[method] = (el / reps / npts * 1e9, run.out.to_numpy().astype(np.float64))
-        diff = np.abs(results["recurrence"][1] - results["direct"][1]).max()
-        for method in ("direct", "recurrence"):
-            d = "0" if method == "direct" else f"{diff:.3g}"
-            emit(f"| {method} | {prec} | {results[method][0]:.0f} | {d} |")
-    emit(
-        f"\n(field magnitudes in the gap reach ~{7e7:.0e} V/m; {npts:,} random points, "
-        f"{reps} launches, {ti.lang.impl.current_cfg().cpu_max_num_threads} CPU threads)"
-    )
+    def run(self, make: Any, *args: Any) -> Any:
+        load0 = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        made = make(*args)
+        info = {
+            "date": time.strftime("%Y-%m-%d %H:%M"),
+            "commit": self.head,
+            "dirty": self.dirty,
+            "quick": self.quick,
+            "load_start": load0,
+            "load_end": os.getloadavg()[0],
+            "copy_GBps": self.copy_gbs,
+            "seconds": time.perf_counter() - t0,
+            "command": " ".join(sys.argv),
+        }
+        for t in made if isinstance(made, tuple) else (made,):
+            t.run.update(info)
+            self.tables[t.key] = t
+        return made
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--arch", default="cpu")
-    ap.add_argument("--quick", action="store_true", help="sizes 1e3 and 1e4 only, no 1e6")
-    ap.add_argument("--only", choices=["packing", "beds", "toner"], default=None)
-    args = ap.parse_args()
-    emit(f"# taichi_dem benchmarks ({args.arch}, {time.strftime('%Y-%m-%d')})")
-    if args.only in (None, "packing"):
-        packing_rows(args.arch)
-    if args.only in (None, "toner"):
-        toner_rows(args.arch)
-    if args.only in (None, "beds"):
-        sizes = [1000, 10000] if args.quick else [1000, 10000, 100000]
-        bed_rows(args.arch, sizes, big=not args.quick)
-    out = ROOT / "renders" / "bench"
+    ap.add_argument("--quick", action="store_true", help="beds of 1e3 and 1e4, shorter windows")
+    ap.add_argument("--only", nargs="+", choices=GROUPS, default=None, help="these tables only")
+    ap.add_argument("--sizes", type=int, nargs="+", default=None, help="bed sizes (particles)")
+    ap.add_argument("--precisions", nargs="+", default=["float64", "float32"],
+                    choices=["float64", "float32"])  # fmt: skip
+    ap.add_argument("--repeats", type=int, default=3, help="repeats per row (>= 3)")
+    ap.add_argument("--cache", type=Path, default=None, help=f"bed cache ({cache_dir()})")
+    ap.add_argument("--lmp", default=None, help="LAMMPS executable (default: lmp on PATH, "
+                    "else ~/venv-lammps/bin/lmp)")  # fmt: skip
+    ap.add_argument("--out", type=Path, default=ROOT / "renders" / "bench")
+    ap.add_argument("--readme", action="store_true", help="rewrite README.md's bench block")
+    a = ap.parse_args()
+    if a.repeats < 3:
+        ap.error(f"--repeats {a.repeats}: every row is a median of at least 3 repeats")
+    sizes = a.sizes or ([1000, 10_000] if a.quick else [1000, 10_000, 100_000, 1_000_000])
+    if any(n < 2 for n in sizes):
+        ap.error(f"--sizes {sizes}: a bed needs at least 2 particles")
+    only = set(a.only or GROUPS)
+    cache = a.cache or cache_dir()
+    target = 5e6 if a.quick else 3e7  # particle-steps per timed bed window
+    t_start = time.perf_counter()
+    gbs, gbs_best = B.copy_bandwidth()
+    print(
+        f"# taichi_dem benchmarks ({'quick' if a.quick else 'full'}), "
+        f"{time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()}, one-thread "
+        f"numpy copy {gbs:.1f} GB/s (best {gbs_best:.1f})",
+        flush=True,
+    )
+    r = Runner(a.quick, gbs)
+    if "cli" in only:
+        r.run(S.cli_table, a.repeats)
+    if "api" in only:
+        r.run(S.api_table, a.repeats)
+    if "beds" in only:
+        t = r.run(B.bed_table, sizes, a.precisions, a.repeats, target, cache)
+        B.bed_notes(t, gbs)
+    if "compile" in only:
+        cases = ("packing", "bed_10000_parallel") if a.quick else CASES
+        r.run(S.compile_table, a.repeats, cases, not a.quick)
+    if "field" in only:
+        npts, launches = (20_000, 5) if a.quick else (100_000, 10)
+        r.run(S.field_table, a.repeats, npts, launches, (1, 2))
+    if "lammps" in only:
+        lammps(r, a, sizes, cache)
+    doc = write(r.tables, a.out, machine())
+    print(f"\nwrote {a.out / 'bench.md'} and bench.json ({time.perf_counter() - t_start:.0f} s)")
+    if a.readme:
+        readme = ROOT / "README.md"
+        readme.write_text(rewritten(readme.read_text(), doc, str(readme)))
+        print(f"rewrote the benchmark block of {readme}")
+
+
+def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path) -> None:
+    """LAMMPS on the float64 beds and the ratio table, or a printed note when not installed."""
+    lmp = B.find_lmp(a.lmp)
+    if lmp is None:
+        print(
+            '\nLAMMPS not found (no lmp on PATH or in ~/venv-lammps): pip install "lammps[mpi]" '
+            "(benchmarks/lammps/README.md) or pass --lmp PATH; LAMMPS tables skipped.",
+            flush=True,
+        )
+        return
+    beds = [B.make_bed(n, "float64", cache) for n in sizes]
+    beds = [b for b in beds if "error" not in b]
+    ours: list[dict[str, Any]] = []
+    if "beds" in r.tables:
+        ours = r.tables["beds"].data
+    else:
+        old = a.out / "bench.json"
+        if old.is_file():
+            ours = json.loads(old.read_text()).get("tables", {}).get("beds", {}).get("data", [])
+            print(f"(ratios against the bed table of {old})", flush=True)
+    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, 5e6 if a.quick else None)
+
+
+def write(tables: dict[str, Table], out: Path, mach: dict[str, Any]) -> dict[str, Any]:
+    """Merge the new tables into out/bench.json (tables not run this time are kept) and write
+    bench.json and bench.md; returns the document."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench.md").write_text("\n".join(ROWS) + "\n")
-    print(f"\nwritten {out / 'bench.md'}")
+    path = out / "bench.json"
+    doc: dict[str, Any] = {"tables": {}}
+    if path.is_file():
+        try:
+            doc = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            print(f"({path} unreadable: starting a new one)", flush=True)
+    doc["machine"] = mach
+    doc.setdefault("tables", {}).update({k: t.as_dict() for k, t in tables.items()})
+    path.write_text(json.dumps(doc, indent=1, default=float))
+    md = "# taichi_dem benchmarks\n\n" + render_document(doc, ORDER, level=2) + "\n"
+    (out / "bench.md").write_text(md)
+    return doc
 
 
 if __name__ == "__main__":

@@ -1,0 +1,337 @@
+"""Benchmark tables of settled beds: ours per layout, thread count and precision, and LAMMPS on
+the same beds (``benchmarks/lammps/run_lammps.py``) with the ratio of the two per core.
+
+Every bed row loads the cached settled bed (:mod:`make_beds`, made on first use), takes one
+step (the compile, timed apart), runs an untimed warm-up, then times ``repeats`` windows, each
+starting from the settled bed exactly (``load_state``): particle-steps per second, the contacts
+per particle at the end of the window (pairs + walls over N, ``diagnostics()``), the neighbour
+rebuilds inside it and the kinetic over the potential energy at its end.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from bench_table import Table, rate, sci, spread
+from make_beds import KE_FRACTION, ke_fraction, load_bed, make_bed
+
+from taichi_dem import Simulation
+from taichi_dem.timing import repeat
+
+HERE = Path(__file__).resolve().parent
+#: (layout, threads) of every bed row
+CONFIGS = (("fused", 1), ("parallel", 1), ("parallel", 2))
+LAMMPS_STYLES = ("gran/hertz/history", "granular")
+
+
+def ndarray_bytes(a: Any) -> int:
+    """Bytes of a Taichi ndarray from its shape and element type."""
+    count = int(np.prod(a.shape)) if a.shape else 1
+    comps = getattr(a, "n", 1) * getattr(a, "m", 1) if hasattr(a, "n") else 1
+    wide = str(a.dtype) in ("f64", "i64", "u64")
+    return count * comps * (8 if wide else 4)
+
+
+def state_bytes(sim: Simulation) -> dict[str, int]:
+    """Bytes of the State, Model and Scratch arrays of a simulation."""
+    return {
+        "state": sum(ndarray_bytes(a) for a in sim.st.arrays.values()),
+        "model": sum(ndarray_bytes(a) for a in sim.model.dev.values()),
+        "scratch": sum(ndarray_bytes(a) for a in sim.scratch.arrays.values()),
+    }
+
+
+def window_steps(n: int, target: float) -> int:
+    """Steps of a timed window of about target particle-steps (at least 10)."""
+    return max(10, int(round(target / n)))
+
+
+def bed_row(
+    n: int, precision: str, mode: str, threads: int, repeats: int, target: float, cache: Path
+) -> dict[str, Any]:
+    """Time one configuration on the cached bed; returns the row's data."""
+    t0 = time.perf_counter()
+    sim = load_bed(n, precision, mode, threads, cache)
+    load_s = time.perf_counter() - t0
+    start = sim.save_state()
+    t0 = time.perf_counter()
+    sim.advance(1)
+    first_s = time.perf_counter() - t0
+    steps = window_steps(n, target)
+    sim.load_state(start)
+    sim.advance(max(1, steps // 5))  # warm-up, untimed
+    seen: list[dict[str, float]] = []
+
+    def after() -> None:
+        d = sim.diagnostics()
+        seen.append(
+            {
+                "rebuilds": sim.rebuilds - start["rebuilds"],
+                "growths": sim.growths - start["growths"],
+                "contacts_per_particle": d["contacts"] / n,
+                "ke_over_pe": ke_fraction(sim),
+            }
+        )
+
+    tm = repeat(
+        lambda: sim.advance(steps), repeats, setup=lambda: sim.load_state(start), after=after
+    )
+    out = {
+        "particles": n,
+        "precision": precision,
+        "mode": sim.mode,
+        "threads": threads,
+        "steps": steps,
+        "stepping": tm.as_dict(),
+        "rate_median": n * steps / tm.median_s,
+        "load_s": load_s,
+        "setup_s": sim.setup_seconds,
+        "first_step_s": first_s,
+        "windows": seen,
+        "bytes": state_bytes(sim),
+        "capacity": dict(vars(sim.st.capacity)),
+    }
+    out["_timing"] = tm
+    return out
+
+
+def bed_table(
+    sizes: list[int], precisions: list[str], repeats: int, target: float, cache: Path
+) -> Table:
+    """(b) Settled beds: every size x precision x (layout, threads)."""
+    t = Table(
+        "beds",
+        "Settled beds (Table 1 materials, Hertz, friction, rotation; at rest)",
+        ["particles", "precision", "layout", "threads", "steps", "particle-steps/s (M)",
+         "ns per particle-step", "contacts/particle", "rebuilds", "KE/PE end",
+         "state+model+scratch bytes/particle", "load s", "first step s"],
+    ).start()  # fmt: skip
+    beds = []
+    for prec in precisions:
+        for n in sizes:
+            info = make_bed(n, prec, cache)
+            beds.append({k: v for k, v in info.items() if k != "history"})
+    results: dict[tuple[int, str, str, int], dict[str, Any]] = {}
+    for prec in precisions:  # runtime (precision, threads) outermost: fewer Taichi restarts
+        for mode, threads in sorted(CONFIGS, key=lambda c: c[1]):
+            for n in sizes:
+                info = next(b for b in beds if b["particles"] == n and b["precision"] == prec)
+                key = (n, prec, mode, threads)
+                if "error" in info:
+                    results[key] = {"particles": n, "precision": prec, "mode": mode,
+                                    "threads": threads, "error": info["error"]}  # fmt: skip
+                    t.add([f"{n:,}", prec, mode, threads, *["-"] * 8, info["error"][:80]])
+                    continue
+                r = bed_row(n, prec, mode, threads, repeats, target, cache)
+                gc.collect()  # free the bed's arrays before the next one
+                results[key] = r
+                t.add(_bed_cells(r), {})
+    # the final table in size, precision, layout order
+    t.rows, t.data = [], []
+    order = sorted(results, key=lambda k: (k[0], precisions.index(k[1]), CONFIGS.index(k[2:])))
+    for key in order:
+        r = results[key]
+        if "error" in r:
+            t.rows.append([f"{key[0]:,}", key[1], key[2], str(key[3]), *["-"] * 8, r["error"][:80]])
+            t.data.append(r)
+            continue
+        t.rows.append(_bed_cells(r))
+        t.data.append({k: v for k, v in r.items() if k != "_timing"})
+    t.run["beds"] = beds
+    return t
+
+
+def _bed_cells(r: dict[str, Any]) -> list[str]:
+    tm = r["_timing"]
+    n, w = r["particles"], r["windows"]
+    b = r["bytes"]
+    reb = sorted({x["rebuilds"] for x in w})
+    cpp = [x["contacts_per_particle"] for x in w]
+    return [
+        f"{n:,}", r["precision"], r["mode"], str(r["threads"]), str(r["steps"]),
+        rate(n * r["steps"], tm), spread(tm, 1e9 / (n * r["steps"]), 1),
+        f"{min(cpp):.3f}" if min(cpp) == max(cpp) else f"{min(cpp):.3f}-{max(cpp):.3f}",
+        "/".join(map(str, reb)), sci(max(x["ke_over_pe"] for x in w)),
+        f"{(b['state'] + b['model'] + b['scratch']) / n:.0f}",
+        f"{r['load_s']:.2f}", f"{r['first_step_s']:.2f}",
+    ]  # fmt: skip
+
+
+def bed_notes(t: Table, copy_gbs: float | None) -> None:
+    """Notes under the bed table: how the beds were made, what the columns mean."""
+    beds = t.run.get("beds", [])
+    lines = []
+    for b in beds:
+        if "error" in b:
+            lines.append(f"{b['particles']:,} {b['precision']}: {b['error']}")
+            continue
+        lines.append(
+            f"{b['particles']:,} {b['precision']}: KE/PE {b['ke_over_pe']:.1e}"
+            f"{'' if b['reached'] else ' (target not reached)'}, contacts/particle "
+            f"{b['contacts_per_particle']:.3f}, {b['width_m']:.2f} m wide, "
+            f"{b['height_m']:.2f} m tall, {b['total_steps']:,} steps; {b['how']}"
+        )
+    t.note(
+        f"Beds (`benchmarks/make_beds.py`, cached): settled until the kinetic energy "
+        f"(translation + rotation) is below {KE_FRACTION:g} of the potential energy sum m g y "
+        "at two checks in a row (or a step limit). As made:\n\n"
+        + "\n".join(f"- {x}" for x in lines)
+    )
+    text = (
+        "Each row: one step first (`first step s`: the compile, or nothing when this process "
+        "already compiled the structure), an untimed warm-up of a fifth of the window, then "
+        "the repeats, each from the settled bed exactly; median (min-max). `contacts/particle`"
+        ": (pair + wall contacts) / N at the end of each window; `rebuilds`: neighbour-table "
+        "builds inside the window; `KE/PE end`: the largest over the windows; bytes: the "
+        "State, Model and Scratch ndarrays over N (contact tables sized by their capacity); "
+        "`load s`: reading the checkpoint and building the Simulation."
+    )
+    rows = [r for r in t.data if "bytes" in r and r["particles"] >= 100_000]
+    if copy_gbs and rows:
+        r = rows[0]
+        per = r["bytes"]["state"] / r["particles"]
+        text += (
+            f" Ceiling reference: reading and writing every byte of the State once per step "
+            f"({per:.0f} bytes/particle at {r['particles']:,}, {r['precision']}) at this "
+            f"machine's one-thread copy rate ({copy_gbs:.1f} GB/s copied) takes "
+            f"{per / copy_gbs:.1f} ns per particle-step."
+        )
+    t.note(text)
+
+
+def find_lmp(given: str | None) -> str | None:
+    """The LAMMPS executable: given, lmp on PATH, or ~/venv-lammps/bin/lmp; None if none."""
+    for c in (given, shutil.which("lmp"), str(Path.home() / "venv-lammps/bin/lmp")):
+        if c and Path(c).exists():
+            return c
+    return None
+
+
+def run_lammps(files: list[str], repeats: int, lmp: str, steps: int | None) -> dict[str, Any]:
+    """benchmarks/lammps/run_lammps.py on bed files; its JSON document (steps: the timed
+    window, None for the runner's default of about 2e7 particle-steps)."""
+    tmp = Path(tempfile.mkdtemp(prefix="tdem_lammps_"))
+    out = tmp / "lammps.json"
+    cmd = [sys.executable, str(HERE / "lammps" / "run_lammps.py"), *files,
+           "--repeats", str(repeats), "--json", str(out), "--lmp", lmp]  # fmt: skip
+    if steps:
+        cmd += ["--steps", str(steps)]
+    print(f"\n(running LAMMPS: {' '.join(cmd)})", flush=True)
+    try:
+        proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"run_lammps.py exited {proc.returncode}: {proc.stdout[-800:]}")
+        return json.loads(out.read_text())
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def lammps_tables(
+    beds: list[dict[str, Any]],
+    repeats: int,
+    lmp: str,
+    ours: list[dict[str, Any]],
+    target: float | None = None,
+) -> tuple[Table, Table]:
+    """(e) LAMMPS on the float64 beds (1 and 2 ranks, both pair styles) and the ratio table
+    against our float64 rows of the same beds. target: particle-steps of a timed window
+    (None: the runner's default, about 2e7)."""
+    files = [b["lammps_bed"] for b in beds if b.get("lammps_bed")]
+    if target is None:
+        doc = run_lammps(files, repeats, lmp, None)
+    else:
+        parts = [
+            run_lammps([f], repeats, lmp, max(200, int(round(target / b["particles"], -2))))
+            for f, b in zip(files, [b for b in beds if b.get("lammps_bed")])
+        ]
+        doc = {**parts[0], "beds": [x for p in parts for x in p["beds"]]}
+    version = doc["beds"][0]["lammps_version"]
+    t = Table(
+        "lammps",
+        f"LAMMPS ({version}) on the same beds",
+        ["particles", "pair style", "ranks", "steps", "particle-steps/s (M)", "vs 1 rank",
+         "contacts/particle (bed as loaded)", "neighbour builds", "KE/sum(m g r) end",
+         "CPU use %"],
+    ).start()  # fmt: skip
+    lrows = [r for b in doc["beds"] for r in b["rows"]]
+    for r in lrows:
+        base = next(
+            b for b in lrows
+            if b["particles"] == r["particles"] and b["style"] == r["style"] and b["ranks"] == 1
+        )  # fmt: skip
+        use = [c for c in r["cpu_use_pct"] if c is not None]
+        t.add(
+            [f"{r['particles']:,}", r["style"], r["ranks"], r["steps"],
+             f"{r['rate_median'] / 1e6:.3g} ({r['rate_min'] / 1e6:.3g}-{r['rate_max'] / 1e6:.3g})",
+             f"{r['rate_median'] / base['rate_median']:.2f}",
+             f"{r['contacts_per_particle']:.3f} ({r['bed_contacts_per_particle']:.3f})",
+             "/".join(map(str, sorted(set(r["neigh_builds"])))), f"{r['ke_ratio_end']:.1e}",
+             f"{min(use):.0f}-{max(use):.0f}" if use else "-"],
+            {k: v for k, v in r.items() if k != "params"},
+        )  # fmt: skip
+    t.note(
+        "`benchmarks/lammps/run_lammps.py` in this invocation on the float64 beds above (same "
+        "positions, exported by make_beds.py; LAMMPS starts them at rest without tangential "
+        "history): warm-up, then the timed window's own 'Loop time' (setup excluded), "
+        f"{repeats} repeats interleaved, median (min-max); one OpenMP thread per MPI rank. "
+        "Mapping of the contact law and the bed format: benchmarks/lammps/README.md."
+    )
+    r = Table(
+        "ratio",
+        "Ours against LAMMPS per core (same bed, float64, same invocation)",
+        ["particles", "LAMMPS pair style", "ours fused 1 thread / LAMMPS 1 rank",
+         "ours parallel 1 thread / LAMMPS 1 rank", "ours parallel 2 threads / LAMMPS 2 ranks",
+         "ours best on 2 cores / LAMMPS 2 ranks"],
+    ).start()  # fmt: skip
+    ours64 = {(o["particles"], o["mode"], o["threads"]): o["rate_median"]
+              for o in ours if o.get("precision") == "float64" and "rate_median" in o}  # fmt: skip
+    for n in sorted({x["particles"] for x in lrows}):
+        for style in LAMMPS_STYLES:
+            lam = {x["ranks"]: x["rate_median"] for x in lrows
+                   if x["particles"] == n and x["style"] == style}  # fmt: skip
+            if not lam:
+                continue
+            f1, p1, p2 = (ours64.get((n, m, k)) for m, k in CONFIGS)
+            best = max([x for x in (f1, p1, p2) if x], default=None)
+            r.add(
+                [f"{n:,}", style, q(f1, lam.get(1)), q(p1, lam.get(1)), q(p2, lam.get(2)),
+                 q(best, lam.get(2))],
+                {"particles": n, "style": style, "lammps": lam,
+                 "ours": {"fused_1": f1, "parallel_1": p1, "parallel_2": p2}},
+            )  # fmt: skip
+    r.note(
+        "Ratios of median particle-steps/s with equal cores (1 thread against 1 rank, 2 "
+        "threads against 2 ranks); the last column takes our fastest configuration of the "
+        "bed table (the fused layout uses one of the two cores). Above 1: ours is faster. "
+        "Differences below ~20 % are noise on a shared machine."
+    )
+    return t, r
+
+
+def q(a: float | None, b: float | None) -> str:
+    """a / b with 2 decimals, '-' where either is missing."""
+    return f"{a / b:.2f}" if a and b else "-"
+
+
+def copy_bandwidth(mib: int = 512, repeats: int = 5) -> tuple[float, float]:
+    """GB/s copied by one numpy copy of a float64 array of mib MiB (one thread), median and
+    the largest of repeats."""
+    src = np.ones(mib * 2**20 // 8)
+    dst = np.empty_like(src)
+    np.copyto(dst, src)
+    t = repeat(lambda: np.copyto(dst, src), repeats)
+    return src.nbytes / t.median_s / 1e9, src.nbytes / t.min_s / 1e9
+
+
+def cores() -> int:
+    return os.cpu_count() or 1
