@@ -144,11 +144,12 @@ def main() -> None:
     cache = a.cache or cache_dir()
     target = 5e6 if a.quick else 3e7  # particle-steps per timed bed window
     t_start = time.perf_counter()
-    gbs, gbs_best = B.copy_bandwidth()
+    gbs_median, gbs = B.copy_bandwidth()
     print(
         f"# taichi_dem benchmarks ({'quick' if a.quick else 'full'}), "
         f"{time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()}, one-thread "
-        f"numpy copy {gbs:.1f} GB/s (best {gbs_best:.1f})",
+        f"numpy copy of 512 MiB: {gbs:.1f} GB/s copied, best of 5 (median "
+        f"{gbs_median:.1f}); the best is the bandwidth reference of the tables",
         flush=True,
     )
     r = Runner(a.quick, gbs)
@@ -157,8 +158,7 @@ def main() -> None:
     if "api" in only:
         r.run(S.api_table, a.repeats)
     if "beds" in only:
-        t = r.run(B.bed_table, sizes, a.precisions, a.repeats, target, cache)
-        B.bed_notes(t, gbs)
+        r.run(B.bed_table, sizes, a.precisions, a.repeats, target, cache, gbs)
     if "compile" in only:
         cases = ("packing", "bed_10000_parallel") if a.quick else CASES
         r.run(S.compile_table, a.repeats, cases, not a.quick)
@@ -167,7 +167,10 @@ def main() -> None:
         r.run(S.field_table, a.repeats, npts, launches, (1, 2))
     if "lammps" in only:
         lammps(r, a, sizes, cache)
-    doc = write(r.tables, a.out, machine())
+    mach = machine()
+    doc = write(r.tables, a.out, mach)
+    this_run = {"machine": mach, "tables": {k: t.as_dict() for k, t in r.tables.items()}}
+    print("\n\n# The tables of this run\n\n" + render_document(this_run, ORDER, level=2))
     print(f"\nwrote {a.out / 'bench.md'} and bench.json ({time.perf_counter() - t_start:.0f} s)")
     if a.readme:
         readme = ROOT / "README.md"
@@ -195,7 +198,7 @@ def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path) -> N
         if old.is_file():
             ours = json.loads(old.read_text()).get("tables", {}).get("beds", {}).get("data", [])
             print(f"(ratios against the bed table of {old})", flush=True)
-    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, 5e6 if a.quick else None)
+    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, 5e6 if a.quick else 3e7)
 
 
 def write(tables: dict[str, Table], out: Path, mach: dict[str, Any]) -> dict[str, Any]:

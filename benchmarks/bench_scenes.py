@@ -34,6 +34,9 @@ ROOT = Path(__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent
 SCENES = ("packing", "toner")
 SPLIT = ("startup", "setup", "compile", "stepping", "output", "total")
+#: the issue's end-to-end targets (s): packing at most LAMMPS's 2.74 s on this machine (quoted
+#: from issue 9, not measured here), toner under 2 s warm
+TARGET_S = {"packing": 2.74, "toner": 2.0}
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -62,7 +65,7 @@ def cli_table(repeats: int) -> Table:
         "cli",
         "Scenes end to end through the command line (default outputs, warm offline cache)",
         ["scene", "particles", "steps", *[f"{k} s" for k in SPLIT], "process s",
-         "stepping particle-steps/s (M)"],
+         "target s", "process / target", "stepping particle-steps/s (M)"],
     ).start()  # fmt: skip
     tmp = Path(tempfile.mkdtemp(prefix="tdem_bench_"))
     try:
@@ -75,7 +78,8 @@ def cli_table(repeats: int) -> Table:
             steps = s0["steps"]
             t.add(
                 [scene, s0["particles"], f"{steps:,}", *[spread(split[k]) for k in SPLIT],
-                 spread(proc), rate(s0["particles"] * (steps - 1), split["stepping"])],
+                 spread(proc), f"{TARGET_S[scene]:g}", f"{proc.median_s / TARGET_S[scene]:.2f}",
+                 rate(s0["particles"] * (steps - 1), split["stepping"])],
                 {"scene": scene, "particles": s0["particles"], "steps": steps,
                  "mode": s0["mode"], "precision": s0["precision"],
                  "wall_time_s": {k: split[k].as_dict() for k in SPLIT},
@@ -91,7 +95,10 @@ def cli_table(repeats: int) -> Table:
         "`output`: frames, video, time series, state files; `total` = startup + setup + the "
         "run). `process s`: the whole `python -m taichi_dem ... --quiet` process (interpreter "
         "start and exit included). One untimed run of each scene comes first (offline cache "
-        "warm); threads: Taichi's default (all cores)."
+        "warm); threads: Taichi's default (all cores). `target s`: the issue's targets, "
+        "packing at most LAMMPS's 2.74 s (the issue's figure for LAMMPS on this machine, "
+        "quoted, not remeasured), toner under 2 s warm; `process / target` compares the "
+        "median process time."
     )
     return t
 
@@ -154,7 +161,8 @@ def _probe(case: str, cold: bool) -> dict[str, Any]:
 def compile_table(repeats: int, cases: tuple[str, ...], cold: bool) -> Table:
     """(c) First against second Simulation of the same structure, each in a fresh process."""
     cols = ["case", "offline cache", "import s", "1st construct s", "1st compile s",
-            "2nd construct s", "2nd compile s", "after clear_cache(): construct s",
+            "2nd (other dt or voltage) construct s", "2nd compile s",
+            "after clear_cache(): construct s",
             "compile s"]  # fmt: skip
     t = Table("compile", "First and second Simulation: setup and compile", cols).start()
     keys = ("import_s", "first_construct_s", "first_compile_s", "second_construct_s",
@@ -174,7 +182,9 @@ def compile_table(repeats: int, cases: tuple[str, ...], cold: bool) -> Table:
         "Fresh process per sample (`benchmarks/compile_probe.py`), median (min-max) of the "
         "samples. `construct`: `Simulation(...)` (scene, particles, model, arrays; the first "
         "one also starts Taichi); `compile`: its first `advance(1)`. The second Simulation of "
-        "the same scene reuses the compiled engine; after `taichi_dem.engine.clear_cache()` "
+        "the same scene with another runtime value (`compile_probe.SECOND`: packing and bed "
+        "dt 2e-6 s, toner v_high 1000 V) reuses the compiled engine; after "
+        "`taichi_dem.engine.clear_cache()` "
         "the kernels are built again (from the offline cache when it is on)."
     )
     return t

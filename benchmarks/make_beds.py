@@ -46,8 +46,10 @@ from taichi_dem.generate import ParticleArrays
 from taichi_dem.runtime import init_taichi
 from taichi_dem.simulation import BlowUpError
 
-#: change when the way beds are made changes: old cache entries are then ignored
-BED_VERSION = 1
+#: per precision: change when the way beds are made changes (old cache entries are then
+#: ignored). float32 2: remade with local lattice frames (float32 beds of version 1, from
+#: absolute float32 positions, did not settle: KE/PE 1.2e-5 and overlaps of 0.13 R at 1e4)
+BED_VERSION = {"float64": 1, "float32": 2}
 #: a bed is settled when KE < KE_FRACTION * sum m g y
 KE_FRACTION = 1e-6
 #: beds above this size are tiled from the settled bed of this size
@@ -81,13 +83,31 @@ class BedFiles:
 
     @classmethod
     def of(cls, n: int, precision: str, cache: Path) -> BedFiles:
-        stem = f"bed_v{BED_VERSION}_{n}_{precision}"
+        stem = f"bed_v{BED_VERSION[precision]}_{n}_{precision}"
         return cls(
             cache / f"{stem}.npz",
             cache / f"{stem}.json",
-            cache / f"bed_v{BED_VERSION}_{n}_lammps.npz",
+            cache / f"bed_v{BED_VERSION['float64']}_{n}_lammps.npz",
             cache / f"{stem}.partial.npz",
         )
+
+
+def upgrade(path: Path) -> None:
+    """Rewrite a bed checkpoint of format 1 (the engine before the tile-colour layout) as
+    format 2 in place: the same arrays, the capacity without its 'reverse' entry (the reverse
+    lists are gone). Format 2 is read by taichi_dem.checkpoint (org = 0: absolute positions,
+    as float64 keeps them). Checked on the 1e4 float64 bed: loaded, it has the same contacts
+    and KE/PE, and 5,000 further steps keep KE/PE below 1e-6 (contacts +0.2 %)."""
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(data["meta"]).decode())
+    if meta.get("format") != 1:
+        return
+    meta["capacity"].pop("reverse", None)
+    meta["format"] = 2
+    data["meta"] = np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8)
+    checkpoint.atomic_write(path, lambda fh: np.savez(fh, **data))
+    log(f"{path}: checkpoint format 1 rewritten as format 2")
 
 
 def potential_energy(sim: Simulation) -> float:
@@ -239,7 +259,12 @@ def lammps_bed(sim: Simulation, steps: int) -> dict[str, Any]:
 def _save(sim: Simulation, files: BedFiles, info: dict[str, Any]) -> dict[str, Any]:
     files.checkpoint.parent.mkdir(parents=True, exist_ok=True)
     checkpoint.save(sim, files.checkpoint)
-    info = {**info, **bed_summary(sim), "version": BED_VERSION, "ke_fraction": KE_FRACTION}
+    info = {
+        **info,
+        **bed_summary(sim),
+        "version": BED_VERSION[sim.scene.simulation.precision],
+        "ke_fraction": KE_FRACTION,
+    }
     if sim.scene.simulation.precision == "float64":
         np.savez(files.lammps, **lammps_bed(sim, info["total_steps"]))
         info["lammps_bed"] = str(files.lammps)
@@ -282,11 +307,17 @@ def make_bed(n: int, precision: str = "float64", cache: Path | None = None) -> d
             scene = scene_source(src.scene)
             scene["simulation"]["precision"] = "float32"
             particles = src.particles
+            kin = src.kinematics()
             del src
             init_taichi("cpu", "float32", 1)
             sim = Simulation(scene, particles=particles, threads=1)
             sim.load_state(as_precision(data, np.float32))
-            how = "float64 bed of the same size, state rounded to float32, settled in float32"
+            # float32 keeps positions in local lattice frames: split the float64 positions
+            sim.set_state(x=kin[:, 0], y=kin[:, 1], vx=kin[:, 2], vy=kin[:, 3], omega=kin[:, 4])
+            how = (
+                "float64 bed of the same size in float32 (positions split into lattice point + "
+                "float32 offset, velocities and contact history rounded), settled in float32"
+            )
             res = settle(sim, RESETTLE_MIN_STEPS, MAX_RESETTLE_PARTICLE_STEPS, label=label)
         elif n > TILE_BASE:
             base = load_bed(TILE_BASE, "float64", cache=cache, threads=1)
@@ -302,6 +333,7 @@ def make_bed(n: int, precision: str = "float64", cache: Path | None = None) -> d
             res = settle(sim, RESETTLE_MIN_STEPS, MAX_RESETTLE_PARTICLE_STEPS, label=label)
         else:
             if files.partial.exists():
+                upgrade(files.partial)
                 sim = checkpoint.restore(files.partial, threads=1)
                 log(f"{label}: resuming from {files.partial} at step {sim.step_count}")
             else:
@@ -349,6 +381,7 @@ def load_bed(
             f"{files.checkpoint}: no such bed; make it with benchmarks/make_beds.py {n} "
             f"--precision {precision}"
         )
+    upgrade(files.checkpoint)
     meta, state, particles = checkpoint.read(files.checkpoint)
     scene = load_scene(meta["scene"], [f"simulation.mode={mode}"])
     init_taichi("cpu", precision, threads)

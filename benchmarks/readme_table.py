@@ -21,7 +21,7 @@ from bench_table import render_document  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
 #: the order of the tables in the README and in bench.md
-ORDER = ["cli", "api", "beds", "compile", "field", "lammps", "ratio"]
+ORDER = ["cli", "api", "beds", "scaling", "float32", "lammps", "ratio", "compile", "field"]
 
 
 def rewritten(readme_text: str, doc: dict[str, Any], where: str = "README.md") -> str:
