@@ -129,11 +129,18 @@ def main() -> None:
     ap.add_argument("--precisions", nargs="+", default=["float64", "float32"],
                     choices=["float64", "float32"])  # fmt: skip
     ap.add_argument("--repeats", type=int, default=3, help="repeats per row (>= 3)")
+    ap.add_argument(
+        "--window", type=float, default=None,
+        help="particle-steps per timed bed window (default 1e7, quick 5e6; at least 20 steps)",
+    )  # fmt: skip
     ap.add_argument("--cache", type=Path, default=None, help=f"bed cache ({cache_dir()})")
     ap.add_argument("--lmp", default=None, help="LAMMPS executable (default: lmp on PATH, "
                     "else ~/venv-lammps/bin/lmp)")  # fmt: skip
     ap.add_argument("--out", type=Path, default=ROOT / "renders" / "bench")
     ap.add_argument("--readme", action="store_true", help="rewrite README.md's bench block")
+    ap.add_argument(
+        "--no-make", action="store_true", help="beds missing from the cache: rows saying so"
+    )
     a = ap.parse_args()
     if a.repeats < 3:
         ap.error(f"--repeats {a.repeats}: every row is a median of at least 3 repeats")
@@ -142,13 +149,14 @@ def main() -> None:
         ap.error(f"--sizes {sizes}: a bed needs at least 2 particles")
     only = set(a.only or GROUPS)
     cache = a.cache or cache_dir()
-    target = 5e6 if a.quick else 3e7  # particle-steps per timed bed window
+    # particle-steps per timed window (ours and LAMMPS), at least 20 steps
+    target = a.window or (5e6 if a.quick else 1e7)
     t_start = time.perf_counter()
     gbs_median, gbs = B.copy_bandwidth()
     print(
         f"# taichi_dem benchmarks ({'quick' if a.quick else 'full'}), "
         f"{time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()}, one-thread "
-        f"numpy copy of 512 MiB: {gbs:.1f} GB/s copied, best of 5 (median "
+        f"numpy copy of 512 MiB: {gbs:.1f} GB/s copied, best of 10 (median "
         f"{gbs_median:.1f}); the best is the bandwidth reference of the tables",
         flush=True,
     )
@@ -158,7 +166,7 @@ def main() -> None:
     if "api" in only:
         r.run(S.api_table, a.repeats)
     if "beds" in only:
-        r.run(B.bed_table, sizes, a.precisions, a.repeats, target, cache, gbs)
+        r.run(B.bed_table, sizes, a.precisions, a.repeats, target, cache, gbs, not a.no_make)
     if "compile" in only:
         cases = ("packing", "bed_10000_parallel") if a.quick else CASES
         r.run(S.compile_table, a.repeats, cases, not a.quick)
@@ -166,7 +174,7 @@ def main() -> None:
         npts, launches = (20_000, 5) if a.quick else (100_000, 10)
         r.run(S.field_table, a.repeats, npts, launches, (1, 2))
     if "lammps" in only:
-        lammps(r, a, sizes, cache)
+        lammps(r, a, sizes, cache, target)
     mach = machine()
     doc = write(r.tables, a.out, mach)
     this_run = {"machine": mach, "tables": {k: t.as_dict() for k, t in r.tables.items()}}
@@ -178,7 +186,7 @@ def main() -> None:
         print(f"rewrote the benchmark block of {readme}")
 
 
-def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path) -> None:
+def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path, target: float) -> None:
     """LAMMPS on the float64 beds and the ratio table, or a printed note when not installed."""
     lmp = B.find_lmp(a.lmp)
     if lmp is None:
@@ -188,7 +196,7 @@ def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path) -> N
             flush=True,
         )
         return
-    beds = [B.make_bed(n, "float64", cache) for n in sizes]
+    beds = [B.cached_bed(n, "float64", cache, not a.no_make) for n in sizes]
     beds = [b for b in beds if "error" not in b]
     ours: list[dict[str, Any]] = []
     if "beds" in r.tables:
@@ -198,7 +206,7 @@ def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path) -> N
         if old.is_file():
             ours = json.loads(old.read_text()).get("tables", {}).get("beds", {}).get("data", [])
             print(f"(ratios against the bed table of {old})", flush=True)
-    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, 5e6 if a.quick else 3e7)
+    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, target)
 
 
 def write(tables: dict[str, Table], out: Path, mach: dict[str, Any]) -> dict[str, Any]:

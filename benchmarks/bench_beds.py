@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from bench_table import Table, rate, sci, spread
-from make_beds import KE_FRACTION, ke_fraction, load_bed, make_bed
+from make_beds import KE_FRACTION, cached_bed, ke_fraction, load_bed
 from traffic import bytes_per_particle_step, ceiling
 
 from taichi_dem import Simulation
@@ -53,8 +53,8 @@ def state_bytes(sim: Simulation) -> dict[str, int]:
 
 
 def window_steps(n: int, target: float) -> int:
-    """Steps of a timed window of about target particle-steps (at least 10)."""
-    return max(10, int(round(target / n)))
+    """Steps of a timed window of about target particle-steps (at least 20)."""
+    return max(20, int(round(target / n)))
 
 
 def bed_row(
@@ -115,6 +115,7 @@ def bed_table(
     target: float,
     cache: Path,
     copy_gbs: float,
+    make: bool = True,
 ) -> tuple[Table, Table, Table]:
     """(b) Settled beds: every size x precision x (layout, threads); with the thread-scaling
     and the float32 tables drawn from the same rows."""
@@ -129,7 +130,7 @@ def bed_table(
     beds = []
     for prec in precisions:
         for n in sizes:
-            info = make_bed(n, prec, cache)
+            info = cached_bed(n, prec, cache, make)
             beds.append({k: v for k, v in info.items() if k != "history"})
     results: dict[tuple[int, str, str, int], dict[str, Any]] = {}
     for prec in precisions:  # runtime (precision, threads) outermost: fewer Taichi restarts
@@ -236,7 +237,7 @@ def bed_notes(t: Table, copy_gbs: float) -> None:
         "integration loops read and write (`benchmarks/traffic.py`: every array once per "
         "loop, partners in cache, rebuilds left out), and `of copy ceiling`: the row's rate "
         "over the rate at which that traffic would fill this machine's measured one-thread "
-        f"numpy copy (best of 5: {copy_gbs:.1f} GB/s copied = {2 * copy_gbs:.1f} GB/s read "
+        f"numpy copy (best of 10: {copy_gbs:.1f} GB/s copied = {2 * copy_gbs:.1f} GB/s read "
         "+ written; for 2 threads still against one thread's bandwidth)." + tr
     )
 
@@ -440,7 +441,7 @@ def q(a: float | None, b: float | None) -> str:
     return f"{a / b:.2f}" if a and b else "-"
 
 
-def copy_bandwidth(mib: int = 512, repeats: int = 5) -> tuple[float, float]:
+def copy_bandwidth(mib: int = 512, repeats: int = 10) -> tuple[float, float]:
     """GB/s copied by one numpy copy of a float64 array of mib MiB (one thread), median and
     the largest of repeats."""
     src = np.ones(mib * 2**20 // 8)

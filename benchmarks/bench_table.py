@@ -151,7 +151,7 @@ def _run_line(run: dict[str, Any]) -> str:
         f"commit {run.get('commit', '?')}{' (+ local changes)' if run.get('dirty') else ''}",
         "quick run" if run.get("quick") else "full run",
         load,
-        f"one-thread numpy copy {copy:.1f} GB/s (best of 5)" if copy else "",
+        f"one-thread numpy copy {copy:.1f} GB/s (best of 10)" if copy else "",
         f"{run.get('seconds', 0):.0f} s",
     ]
     return "_" + "; ".join(p for p in parts if p) + "._"

@@ -363,6 +363,20 @@ def make_bed(n: int, precision: str = "float64", cache: Path | None = None) -> d
     return _save(sim, files, info)
 
 
+def cached_bed(n: int, precision: str, cache: Path | None = None, make: bool = True) -> dict:
+    """The info of the cached bed (made when missing and make is true); a bed not in the
+    cache and not made is an 'error' entry naming the command that makes it."""
+    files = BedFiles.of(n, precision, cache or cache_dir())
+    if make or files.info.exists():
+        return make_bed(n, precision, cache)
+    return {
+        "particles": n,
+        "precision": precision,
+        "error": f"not in the cache; make it with benchmarks/make_beds.py {n} --precision "
+        f"{precision}",
+    }
+
+
 def _info(files: BedFiles) -> dict[str, Any]:
     return json.loads(files.info.read_text())
 
