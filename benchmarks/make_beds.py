@@ -300,6 +300,7 @@ def make_bed(n: int, precision: str = "float64", cache: Path | None = None) -> d
     init_taichi("cpu", precision, 1)
     t0 = time.perf_counter()
     label = f"bed {n} {precision}"
+    resumed = 0  # steps done before this process (a resumed partial settling)
     try:
         if precision == "float32":
             src = load_bed(n, "float64", cache=cache, threads=1)
@@ -335,7 +336,8 @@ def make_bed(n: int, precision: str = "float64", cache: Path | None = None) -> d
             if files.partial.exists():
                 upgrade(files.partial)
                 sim = checkpoint.restore(files.partial, threads=1)
-                log(f"{label}: resuming from {files.partial} at step {sim.step_count}")
+                resumed = sim.step_count
+                log(f"{label}: resuming from {files.partial} at step {resumed}")
             else:
                 p, scene, _ = stack(n, precision)
                 sim = Simulation(scene, particles=p, threads=1)
@@ -351,8 +353,10 @@ def make_bed(n: int, precision: str = "float64", cache: Path | None = None) -> d
     info = {
         "precision": precision,
         "how": how,
-        "settle_steps": res["steps"],
-        "total_steps": parent_steps + res["steps"],
+        "settle_steps": resumed + res["steps"],
+        "total_steps": parent_steps + resumed + res["steps"],
+        "resumed_from_step": resumed,
+        # wall time of this process (a resumed settling's earlier part is not counted)
         "settle_seconds": time.perf_counter() - t0,
         "reached": res["reached"],
         "history": res["history"],
