@@ -206,7 +206,7 @@ def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path, targ
         if old.is_file():
             ours = json.loads(old.read_text()).get("tables", {}).get("beds", {}).get("data", [])
             print(f"(ratios against the bed table of {old})", flush=True)
-    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, target)
+    r.run(B.lammps_tables, beds, a.repeats, lmp, ours, target, "beds" in r.tables)
 
 
 def write(tables: dict[str, Table], out: Path, mach: dict[str, Any]) -> dict[str, Any]:

@@ -358,6 +358,7 @@ def lammps_tables(
     lmp: str,
     ours: list[dict[str, Any]],
     target: float,
+    same_run: bool = True,
 ) -> tuple[Table, Table]:
     """(e) LAMMPS on the float64 beds (1 and 2 ranks, both pair styles) and the ratio table
     against our float64 rows of the same beds. target: particle-steps of a timed window."""
@@ -402,7 +403,8 @@ def lammps_tables(
     )
     r = Table(
         "ratio",
-        "Ours against LAMMPS per core (same bed, float64, same invocation)",
+        "Ours against LAMMPS per core (same bed, float64, "
+        + ("same invocation)" if same_run else "our rows from an EARLIER bench.json)"),
         ["particles", "LAMMPS pair style", "ours fused 1 thread / LAMMPS 1 rank",
          "ours parallel 1 thread / LAMMPS 1 rank",
          "ours parallel 2 threads / LAMMPS 2 ranks (per thread / per core)",
@@ -424,14 +426,17 @@ def lammps_tables(
                 {"particles": n, "style": style, "lammps": lam,
                  "ours": {"fused_1": f1, "parallel_1": p1, "parallel_2": p2}},
             )  # fmt: skip
+    lost = [x["contacts_per_particle"] / x["bed_contacts_per_particle"] - 1 for x in lrows]
+    lost_lo, lost_hi = min(lost), max(lost)
     r.note(
         "Ratios of median particle-steps/s with equal cores (1 thread against 1 rank, 2 "
         "threads against 2 ranks); the last column takes our fastest configuration of the "
         "bed table (the fused layout uses one of the two cores). Above 1: ours is faster. "
         "The issue's target: per thread at least 2 x LAMMPS gran/hertz/history per core "
         "(parallel 2 threads / 2 ranks >= 2). Differences below ~20 % are noise on a shared "
-        "machine; LAMMPS rows load the bed without tangential history (its contact count "
-        "stays within a fraction of a percent of ours: table above)."
+        "machine. LAMMPS loads the bed without tangential history and relaxes from it: its "
+        f"contacts per particle differ from the bed's by {lost_lo:+.1%} to {lost_hi:+.1%} "
+        "(table above), so the two codes step nearly, not exactly, the same contacts."
     )
     return t, r
 

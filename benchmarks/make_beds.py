@@ -376,8 +376,7 @@ def cached_bed(n: int, precision: str, cache: Path | None = None, make: bool = T
     return {
         "particles": n,
         "precision": precision,
-        "error": f"not in the cache; make it with benchmarks/make_beds.py {n} --precision "
-        f"{precision}",
+        "error": f"not cached (make_beds.py {n} --precision {precision})",
     }
 
 
