@@ -9,7 +9,6 @@ import pytest
 from conftest import FLOOR, scene
 
 from taichi_dem import Simulation
-from taichi_dem.contact.rolling import stopping_distance
 
 R = 0.005
 
@@ -36,7 +35,7 @@ def test_rolling_sphere_stops_at_the_closed_form_distance():
     sim = Simulation(s)
     sim.advance(int(1.2 * v0 / (5 / 7 * mu_r * g) / 2.5e-6))  # 20 % past the stop
     k = sim.kinematics()[0]
-    assert k[0] == pytest.approx(stopping_distance(v0, mu_r, g), rel=1.5e-3)
+    assert k[0] == pytest.approx(7 * v0**2 / (10 * mu_r * g), rel=1.5e-3)  # the closed form
     assert abs(k[2]) < 1e-7 and abs(k[4] * R) < 1e-7
 
 
