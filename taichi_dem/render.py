@@ -92,8 +92,9 @@ class Band:
     label: str = ""
 
 
-#: boxes flatter than this (height / width) get their overlays outside the box
-FLAT_ASPECT = 0.2
+#: boxes flatter than this (height / width) get their overlays outside the box (there is
+#: no empty corner inside a gap between two plates)
+FLAT_ASPECT = 0.75
 
 
 @dataclass
