@@ -26,7 +26,7 @@ from bench_table import Table, rate, spread, values_spread
 
 from taichi_dem import Simulation
 from taichi_dem.electrostatics import FieldParams, Waveform, _field_coefficients
-from taichi_dem.field_kernels import field_series
+from taichi_dem.field_kernels import field_points_kernel
 from taichi_dem.runtime import init_taichi
 from taichi_dem.timing import Timing, repeat
 
@@ -190,34 +190,14 @@ def compile_table(repeats: int, cases: tuple[str, ...], cold: bool) -> Table:
     return t
 
 
-@ti.kernel
-def _field_points(
-    xs: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
-    ys: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
-    out: ti.types.ndarray(ndim=2),  # type: ignore[valid-type]
-    coeff: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
-    n_terms: ti.i32,
-    alpha1: float,
-    h: float,
-    a0: float,
-    v_dev: float,
-    recurrence: ti.template(),
-):
-    """Eq. 38 (field_series, all parameters runtime values) at every point."""
-    for i in range(xs.shape[0]):
-        e = field_series(coeff, 0, n_terms, alpha1, h, a0, xs[i], ys[i], v_dev, recurrence)
-        out[i, 0] = e[0]
-        out[i, 1] = e[1]
-
-
 def _time_field(args: tuple, rec: bool, launches: int, repeats: int) -> Timing:
-    """Seconds of batches of launches of _field_points (after one that compiles)."""
-    _field_points(*args, rec)
+    """Seconds of batches of launches of field_points_kernel (after one that compiles)."""
+    field_points_kernel(*args, rec)
     ti.sync()
 
     def batch() -> None:
         for _ in range(launches):
-            _field_points(*args, rec)
+            field_points_kernel(*args, rec)
 
     return repeat(batch, repeats, sync=ti.sync)
 

@@ -137,7 +137,7 @@ def make_taichi_roll_voltage(w: Waveform = PAPER_WAVEFORM) -> Callable[..., Any]
 
 
 @ti.kernel
-def _points_kernel(
+def field_points_kernel(
     xs: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
     ys: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
     out: ti.types.ndarray(ndim=2),  # type: ignore[valid-type]
@@ -149,6 +149,9 @@ def _points_kernel(
     v_dev: float,
     recurrence: ti.template(),
 ):
+    """Eq. 38 (:func:`field_series`, every parameter a runtime value) at every point
+    ``(xs[i], ys[i])`` [m] into ``out[i]`` [V/m]: one compile per precision and method
+    (``recurrence``), used by :func:`field_on_points` and by the field benchmarks."""
     for i in range(xs.shape[0]):
         e = field_series(coeff, 0, n_terms, alpha1, h, a0, xs[i], ys[i], v_dev, recurrence)
         out[i, 0] = e[0]
@@ -179,7 +182,7 @@ def field_on_points(
     out = np.zeros((xs.size, 2), dtype=dt)
     coeff = _field_coefficients(p).astype(dt)
     if xs.size:
-        _points_kernel(
+        field_points_kernel(
             xs,
             ys,
             out,

@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
-from taichi_dem.electrostatics import FieldParams, field, field_series, fourier_coefficients
+from taichi_dem.electrostatics import FieldParams, field, fourier_coefficients
+from taichi_dem.field_kernels import field_points_kernel
 from taichi_dem.runtime import init_taichi, numpy_real, taichi_real
 from taichi_dem.timing import Timing, repeat
 
@@ -80,26 +81,6 @@ def converged_field(
     return ex.reshape(np.shape(x)), ey.reshape(np.shape(x))
 
 
-@ti.kernel
-def _field_points(
-    xs: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
-    ys: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
-    out: ti.types.ndarray(ndim=2),  # type: ignore[valid-type]
-    coeff: ti.types.ndarray(ndim=1),  # type: ignore[valid-type]
-    n_terms: ti.i32,
-    alpha1: float,
-    h: float,
-    a0: float,
-    v_dev: float,
-    recurrence: ti.template(),  # type: ignore[valid-type]
-):
-    """(E_x, E_y) (V/m) of Eq. 38 at every point (x, y) (m), by ``field_series``."""
-    for i in range(xs.shape[0]):
-        ef = field_series(coeff, 0, n_terms, alpha1, h, a0, xs[i], ys[i], v_dev, recurrence)
-        out[i, 0] = ef[0]
-        out[i, 1] = ef[1]
-
-
 class _Grid:
     """The grid points and the reference field on them."""
 
@@ -147,7 +128,7 @@ def _launch_and_time(
 
     def launches(k: int) -> None:
         for _ in range(k):
-            _field_points(*args, rec)
+            field_points_kernel(*args, rec)
 
     launches(1)  # compiles (once per precision and method: the rest are runtime values)
     ti.sync()
