@@ -1,38 +1,26 @@
-"""The frame render process: numpy and Pillow only (no Taichi), started with 'spawn'."""
+"""The frame renderer run beside the stepping loop: numpy and Pillow only (no Taichi)."""
 
 from __future__ import annotations
 
 import os
 import queue
-import signal
 from pathlib import Path
 from typing import Any
 
-
-def can_spawn() -> bool:
-    """Whether this process may start worker processes (a daemonic one, such as a dask
-    worker, may not: its outputs are then made in a thread of its own)."""
-    import multiprocessing as mp
-
-    return not mp.current_process().daemon
+from .workers import detach
 
 
-def render_worker(jobs: Any, errors: Any, setup: dict[str, Any]) -> None:
-    """Render process (or thread, ``setup['in_thread']``): draw, save and encode frames
-    until told to stop (None)."""
-    if not setup.get("in_thread"):
-        try:
-            os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main one
-        except OSError:
-            pass
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+def render_worker(jobs: Any, errors: Any, own_process: bool, setup: dict[str, Any]) -> None:
+    """Render worker (:func:`taichi_dem.workers.start`): draw, save and encode frames until
+    told to stop (None)."""
+    if own_process:
+        detach()
     from .render import FrameRenderer, VideoWriter, save_png
 
     renderer = FrameRenderer(setup["view"])
     video = VideoWriter(setup["video"], fps=setup["fps"]) if setup["video"] else None
     failed = False
-    parent = setup["parent_pid"]
+    parent = setup["parent_pid"] if own_process else os.getppid()
     while True:
         try:
             job = jobs.get(timeout=1.0)

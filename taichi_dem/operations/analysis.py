@@ -7,7 +7,7 @@ import io
 import math
 from typing import Any
 
-from .. import toner
+from .. import toner, workers
 from ..checkpoint import atomic_write
 from .base import Operation, OutputError, Run, Trigger
 
@@ -72,21 +72,16 @@ class Development(Operation):
 
 
 def _field_plots_worker(
-    params: Any, v_low: float, waveform: Any, out: str, errors: Any, own_process: bool
+    jobs: Any, errors: Any, own_process: bool, params: Any, v_low: float, waveform: Any, out: str
 ) -> None:
-    """Plot process (or thread): potential.png and waveform.png (matplotlib, no Taichi), each
-    written to a temporary name and renamed; an error goes to the parent as one line."""
+    """Plot worker (:func:`taichi_dem.workers.start`; matplotlib, no Taichi): potential.png
+    and waveform.png, each written to a temporary name and renamed; an error goes back to
+    the run as one line."""
     import os
-    import signal
     from pathlib import Path
 
     if own_process:
-        try:
-            os.setpgrp()  # out of the terminal's process group: Ctrl-C goes to the main one
-        except OSError:
-            pass
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        workers.detach()
     try:
         from ..toner_plots import plot_potential, plot_waveform
 
@@ -110,69 +105,40 @@ def _field_plots_worker(
 
 class FieldPlots(Operation):
     """potential.png (Fig. 10) and waveform.png (Fig. 8) of a toner scene, drawn at the start
-    in a separate process (matplotlib and the field grid take ~1-2 s) while the run steps."""
+    beside the stepping loop (matplotlib and the field grid take ~1-2 s)."""
 
     trigger = Trigger(at_start=True)
     files = ("potential.png", "waveform.png")
 
     def __init__(self) -> None:
-        self._proc: Any = None
-        self._errors: Any = None
+        self._worker: workers.Worker | None = None
 
     def act(self, run: Run) -> None:
         if run.resumed and (run.out / "waveform.png").exists():
             return
-        import multiprocessing as mp
-        import queue
-        import threading
-
-        from ..render_worker import can_spawn
-
         sim = run.sim
-        es = sim.scene.forces.electrostatic
-        spawn = can_spawn()
-        self._errors = mp.get_context("spawn").Queue() if spawn else queue.Queue()
-        args = (sim.field_params, es.v_low, sim.waveform, str(run.out), self._errors, spawn)
-        proc: Any
-        if spawn:
-            proc = mp.get_context("spawn").Process(target=_field_plots_worker, args=args)
-        else:  # a daemonic process (a sweep's dask worker): a thread instead
-            proc = threading.Thread(target=_field_plots_worker, args=args)
-        proc.daemon = True
-        proc.start()
-        self._proc = proc
+        args = (sim.field_params, sim.scene.forces.electrostatic.v_low, sim.waveform, str(run.out))
+        self._worker = workers.start(_field_plots_worker, args)
 
-    def _error(self) -> str | None:
-        import queue
-
-        try:
-            return str(self._errors.get_nowait())
-        except queue.Empty:
-            return None
-
-    def _collect(self) -> str | None:
-        """Join the finished plot process; its error, if it had one."""
-        code = getattr(self._proc, "exitcode", 0)
-        self._proc = None
-        msg = self._error()
-        if msg is None and code not in (0, None):
+    def _collect(self, timeout_s: float) -> str | None:
+        """Stop the plot worker; its error, if it had one."""
+        assert self._worker is not None
+        code = self._worker.stop(timeout_s)
+        msg = self._worker.error()
+        self._worker = None
+        if msg is None and code != 0:
             msg = f"the plot process stopped with exit code {code} (potential.png, waveform.png)"
         return msg
 
     def check(self, run: Run) -> None:
-        if self._proc is not None and not self._proc.is_alive():
-            self._proc.join()
-            msg = self._collect()
+        if self._worker is not None and not self._worker.alive():
+            msg = self._collect(0.0)
             if msg:
                 raise OutputError(msg)
 
     def finish(self, run: Run) -> None:
-        if self._proc is None:
+        if self._worker is None:
             return
-        self._proc.join(timeout=300)
-        if self._proc.is_alive() and hasattr(self._proc, "terminate"):
-            self._proc.terminate()
-            self._proc.join()
-        msg = self._collect()
+        msg = self._collect(300.0)
         if msg and run.status in ("completed", "running"):
             raise OutputError(msg)

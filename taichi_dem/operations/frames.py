@@ -11,17 +11,16 @@ line naming the file.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import queue
-import threading
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .. import workers
 from ..render import Band, SceneView
-from ..render_worker import can_spawn, render_worker
+from ..render_worker import render_worker
 from .base import Operation, OutputError, Run, Trigger
 
 
@@ -75,9 +74,7 @@ class Frames(Operation):
         self.trigger = Trigger(period=period, at_start=True, at_end=True)
         self.png, self.video, self.gui = png, video, gui
         self.count = 0
-        self._proc: Any = None
-        self._jobs: Any = None
-        self._errors: Any = None
+        self._worker: workers.Worker | None = None
         self._live: Any = None
         self._done = False
 
@@ -115,18 +112,7 @@ class Frames(Operation):
             "parent_pid": os.getpid(),
         }
         if self.png or (self.video and not run.resumed):
-            if can_spawn():
-                ctx = mp.get_context("spawn")
-                self._jobs = ctx.Queue(maxsize=8)
-                self._errors = ctx.Queue()
-                args = (self._jobs, self._errors, setup)
-                self._proc = ctx.Process(target=render_worker, args=args, daemon=True)
-            else:  # a daemonic process (a sweep's dask worker): a thread instead
-                self._jobs, self._errors = queue.Queue(maxsize=8), queue.Queue()
-                setup.update(in_thread=True, parent_pid=os.getppid())
-                args = (self._jobs, self._errors, setup)
-                self._proc = threading.Thread(target=render_worker, args=args, daemon=True)
-            self._proc.start()
+            self._worker = workers.start(render_worker, (setup,), jobs=8)
         if self.gui:
             from .live_view import LiveView
 
@@ -146,21 +132,20 @@ class Frames(Operation):
 
             vdev = float(roll_voltage(sim.time, sim.waveform))
             bar = (vdev, min(es.v_low, 0.0), max(es.v_high, 0.0), f"roll {vdev:+.0f} V")
-        if self._proc is not None:
+        if self._worker is not None:
             self.check(run)
-            self._jobs.put((self.index(sim.step_count), k[:, 0], k[:, 1], lines, bar))
+            self._worker.jobs.put((self.index(sim.step_count), k[:, 0], k[:, 1], lines, bar))
         if self._live is not None:
             self._live.show(k, self.colour)
         self.count += 1
 
     def check(self, run: Run) -> None:
-        if self._proc is None:
+        if self._worker is None:
             return
-        try:
-            msg = self._errors.get_nowait()
-        except queue.Empty:
-            if not self._proc.is_alive() and not self._done:
-                raise OutputError("the frame renderer stopped unexpectedly") from None
+        msg = self._worker.error()
+        if msg is None:
+            if not self._worker.alive() and not self._done:
+                raise OutputError("the frame renderer stopped unexpectedly")
             return
         if msg == "done":
             self._done = True
@@ -170,25 +155,20 @@ class Frames(Operation):
     def finish(self, run: Run) -> None:
         if self._live is not None:
             self._live.close()
-        if self._proc is None:
+        w = self._worker
+        if w is None:
             self._remake_video(run)
             return
         try:
-            self._jobs.put(None, timeout=60)
+            w.jobs.put(None, timeout=60)
         except queue.Full:
             pass
-        self._proc.join(timeout=600)
-        if self._proc.is_alive() and hasattr(self._proc, "terminate"):
-            self._proc.terminate()
+        w.stop(600)
         errors = []
-        while True:
-            try:
-                msg = self._errors.get_nowait()
-            except queue.Empty:
-                break
+        while (msg := w.error()) is not None:
             if msg != "done":
                 errors.append(msg)
-        self._proc = None
+        self._worker = None
         if errors and run.status in ("completed", "running"):
             raise OutputError(f"writing {errors[0]}")
         self._remake_video(run)
