@@ -403,15 +403,7 @@ def load_bed(
     scene = load_scene(meta["scene"], [f"simulation.mode={mode}"])
     init_taichi("cpu", precision, threads)
     sim = Simulation(scene, particles=particles, threads=threads)
-    sim.load_state(
-        {
-            "arrays": state,
-            "capacity": meta["capacity"],
-            "step": meta["step"],
-            "rebuilds": meta["rebuilds"],
-            "growths": meta["growths"],
-        }
-    )
+    checkpoint.load_into(sim, meta, state)
     return sim
 
 

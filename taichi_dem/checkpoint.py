@@ -99,6 +99,19 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
     return meta, state, particles
 
 
+def load_into(sim: Any, meta: dict[str, Any], state: dict[str, np.ndarray]) -> None:
+    """Put a checkpoint's State (from :func:`read`) into a Simulation of its scene."""
+    sim.load_state(
+        {
+            "arrays": state,
+            "capacity": meta["capacity"],
+            "step": meta["step"],
+            "rebuilds": meta["rebuilds"],
+            "growths": meta["growths"],
+        }
+    )
+
+
 def latest(folder: str | Path) -> Path | None:
     """The checkpoint of the highest step in folder/checkpoints (None when there is none)."""
     d = Path(folder) / "checkpoints"
@@ -148,14 +161,6 @@ def restore(
                 "resume with the same scene and overrides (or start a new run)",
             )
     sim = Simulation(load_scene(stored), arch=arch, threads=threads, particles=particles)
-    sim.load_state(
-        {
-            "arrays": state,
-            "capacity": meta["capacity"],
-            "step": meta["step"],
-            "rebuilds": meta["rebuilds"],
-            "growths": meta["growths"],
-        }
-    )
+    load_into(sim, meta, state)
     sim.rng_state = meta["rng_state"]
     return sim
