@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from taichi_dem import Simulation
 from taichi_dem.beds import bed_particles, bed_scene
 from taichi_dem.runtime import init_taichi
 
-ROOT = Path(__file__).resolve().parent.parent
 OFFSET = 100.0  # m: the bed's vessel spans x = 100 m .. 100.5 m
 
 
@@ -67,23 +64,11 @@ def test_space_charge_in_float32_far_from_the_origin():
     (1% of it).
 
     Reference: taichi_dem.strip_field.field_at_particles in float64."""
-    from taichi_dem import strip_field as sf
+    from test_space_charge_engine import TONER, applied_force, quiet_gap, reference_force
 
-    x0, width, h, depth, dt = 1.0, 400e-6, 200e-6, 8e-6, 1e-8
+    x0, width = 1.0, 400e-6
     items = "{x: 1.0, y: 5.0e-5, radius: 4.0e-6}, {x: 1.0002, y: 5.0e-5, radius: 2.5e-6}"
-    over = [
-        f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
-        "forces.electrostatic.v_charge=0.0",
-        "forces.electrostatic.v_high=0.0",
-        "forces.electrostatic.v_low=0.0",
-        "forces.electrostatic.periods=null",
-        "simulation.steps=1",
-        "simulation.seed=null",
-        "simulation.precision=float32",
-        f"domain.xmin={x0}",
-        f"domain.xmax={x0 + width}",
-        f"forces.space_charge={{depth: {depth}}}",
-    ]
+    over = quiet_gap(items, width, ("simulation.precision=float32",), centre=x0 + width / 2)
     touch = 4e-6 + 2.5e-6 + 1e-9
     cases = [  # (x1, y1, x2, y2) relative to the box origin, m
         (200e-6, 50e-6, 200e-6 + touch, 50e-6),
@@ -92,20 +77,11 @@ def test_space_charge_in_float32_far_from_the_origin():
         (10e-6, 30e-6, 31e-6, 40e-6),  # beyond the near cut-off: far modes
     ]
     try:
-        sim = Simulation(ROOT / "configs" / "toner.yaml", overrides=over)
-        geom = sf.StripGeometry(h, width)
-        q = sim.model.charge.astype(np.float64)
-        m = sim.model.mass.astype(np.float64)
+        sim = Simulation(TONER, overrides=over)
         worst = 0.0
         for x1, y1, x2, y2 in cases:
             x, y = np.array([x1, x2]) + x0, np.array([y1, y2])
-            zero = np.zeros(2)
-            sim.set_state(x=x, y=y, vx=zero, vy=zero, omega=zero)
-            sim.advance(1)
-            st = sim.state()
-            f = np.stack([st["vx"], st["vy"]], 1).astype(np.float64) * m[:, None] / dt
-            xs = np.array([x1, x2])
-            ref = q[:, None] * sf.field_at_particles(np.stack([xs, y], 1), q / depth, geom)
+            f, ref = applied_force(sim, x, y), reference_force(sim, x, y)
             for i in range(2):
                 err = np.abs(f[i] - ref[i]).max() / np.abs(ref[i]).max()
                 worst = max(worst, err)

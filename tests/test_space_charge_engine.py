@@ -26,10 +26,12 @@ DT = 1e-8
 DRAG = "forces.drag={air_viscosity: 1.81e-5}"
 
 
-def quiet_gap(items: str, width: float = 400e-6, extra: tuple[str, ...] = ()) -> list[str]:
+def quiet_gap(
+    items: str, width: float = 400e-6, extra: tuple[str, ...] = (), centre: float = 0.0
+) -> list[str]:
     """Overrides of the toner scene: the given particles (Q/M 0.02 C/kg), no applied field
-    (V_ch = 0, both roll levels 0 V), a periodic box [-width/2, width/2), space charge and
-    drag on (no drag force at rest)."""
+    (V_ch = 0, both roll levels 0 V), a periodic box [centre - width/2, centre + width/2),
+    space charge and drag on (no drag force at rest)."""
     half = width / 2
     return [
         f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
@@ -39,8 +41,8 @@ def quiet_gap(items: str, width: float = 400e-6, extra: tuple[str, ...] = ()) ->
         "forces.electrostatic.periods=null",
         "simulation.steps=1",
         "simulation.seed=null",
-        f"domain.xmin={-half}",
-        f"domain.xmax={half}",
+        f"domain.xmin={centre - half}",
+        f"domain.xmax={centre + half}",
         f"forces.space_charge={{depth: {DEPTH}}}",
         DRAG,
         *extra,
