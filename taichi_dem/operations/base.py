@@ -9,6 +9,7 @@ branch in the run loop (:mod:`taichi_dem.runner`).
 
 from __future__ import annotations
 
+import csv
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,3 +87,45 @@ class Operation:
     def report(self, run: Run) -> dict[str, Any]:
         """Entries for summary.json."""
         return {}
+
+
+class CsvSeries:
+    """A CSV time series in the output folder, one row per sample, flushed as written (a
+    failed run keeps its rows); on a resumed run the rows of earlier steps (column 1 is the
+    step) are kept and those beyond the checkpoint dropped."""
+
+    def __init__(self, name: str, header: list[str]) -> None:
+        self.name, self.header = name, header
+        self._file: Any = None
+        self._csv: Any = None
+
+    def open(self, run: Run) -> list[list[str]]:
+        """Start the file; returns the rows kept from a resumed run."""
+        path = run.out / self.name
+        rows: list[list[str]] = []
+        if run.resumed and path.exists():
+            with path.open(newline="") as fh:
+                rows = [r for r in list(csv.reader(fh))[1:] if r and int(r[1]) < run.sim.step_count]
+        try:
+            self._file = path.open("w", newline="")
+            self._csv = csv.writer(self._file)
+            self._csv.writerow(self.header)
+            self._csv.writerows(rows)
+            self._file.flush()
+        except OSError as exc:
+            raise OutputError(f"writing {path}: {exc.strerror or exc}") from None
+        return rows
+
+    def write(self, run: Run, row: list[Any]) -> None:
+        try:
+            self._csv.writerow(row)
+            self._file.flush()
+        except OSError as exc:
+            raise OutputError(f"writing {run.out / self.name}: {exc.strerror}") from None
+
+    def close(self) -> None:
+        if self._file is not None:
+            try:
+                self._file.close()
+            except OSError:
+                pass

@@ -12,12 +12,11 @@ high level; without a depth it draws counts. A resumed run keeps the rows up to 
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
 from .. import toner
-from .base import Operation, OutputError, Run, Trigger
+from .base import CsvSeries, Operation, OutputError, Run, Trigger
 
 HEADER = [
     "time_s", "step", "developed_count", "developed_mass_kg", "developed_kg_m2",
@@ -35,22 +34,10 @@ class DevelopmentSeries(Operation):
     def __init__(self, period: int) -> None:
         self.trigger = Trigger(period=period, at_start=True, at_end=True)
         self.rows: list[list[str]] = []
-        self._file: Any = None
+        self._series = CsvSeries("development.csv", HEADER)
 
     def attach(self, run: Run) -> None:
-        path = run.out / "development.csv"
-        if run.resumed and path.exists():
-            with path.open(newline="") as fh:
-                old = list(csv.reader(fh))[1:]
-            self.rows = [r for r in old if r and int(r[1]) < run.sim.step_count]
-        try:
-            self._file = path.open("w", newline="")
-            self._csv = csv.writer(self._file)
-            self._csv.writerow(HEADER)
-            self._csv.writerows(self.rows)
-            self._file.flush()
-        except OSError as exc:
-            raise OutputError(f"writing {path}: {exc.strerror or exc}") from None
+        self.rows = self._series.open(run)
         self.areas = toner.areas(run.sim)
 
     def act(self, run: Run) -> None:
@@ -70,18 +57,10 @@ class DevelopmentSeries(Operation):
             str(f.count("in_flight")), str(f.count("on_roll")), str(f.count("lost")),
         ]  # fmt: skip
         self.rows.append(row)
-        try:
-            self._csv.writerow(row)
-            self._file.flush()
-        except OSError as exc:
-            raise OutputError(f"writing {run.out / 'development.csv'}: {exc.strerror}") from None
+        self._series.write(run, row)
 
     def finish(self, run: Run) -> None:
-        if self._file is not None:
-            try:
-                self._file.close()
-            except OSError:
-                pass
+        self._series.close()
 
     def report(self, run: Run) -> dict[str, Any]:
         sim = run.sim

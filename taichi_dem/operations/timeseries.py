@@ -7,13 +7,12 @@ scene's forces can supply (a run that diverges without the blow-up guard) become
 
 from __future__ import annotations
 
-import csv
 import math
 from typing import Any
 
 import numpy as np
 
-from .base import Operation, OutputError, Run, Trigger
+from .base import CsvSeries, Operation, Run, Trigger
 
 HEADER = ["time_s", "step", "kinetic_energy_J", "contacts", "max_overlap_over_radius"]
 
@@ -44,23 +43,10 @@ class TimeSeries(Operation):
         self.trigger = Trigger(period=period, at_start=True, at_end=True)
         self.max_overlap = 0.0
         self.max_energy = 0.0
-        self._file: Any = None
+        self._series = CsvSeries("timeseries.csv", HEADER)
 
     def attach(self, run: Run) -> None:
-        path = run.out / "timeseries.csv"
-        rows: list[list[str]] = []
-        if run.resumed and path.exists():
-            with path.open(newline="") as fh:
-                rows = [r for r in csv.reader(fh)][1:]
-            rows = [r for r in rows if r and int(r[1]) < run.sim.step_count]
-        try:
-            self._file = path.open("w", newline="")
-            self._csv = csv.writer(self._file)
-            self._csv.writerow(HEADER)
-            self._csv.writerows(rows)
-            self._file.flush()
-        except OSError as exc:
-            raise OutputError(f"writing {path}: {exc.strerror or exc}") from None
+        self._series.open(run)
         self.scale = energy_scale(run.sim)
 
     def act(self, run: Run) -> None:
@@ -69,26 +55,19 @@ class TimeSeries(Operation):
         ke = sim.kinetic_energy()
         self.max_overlap = max(self.max_overlap, d["max_overlap_ratio"])
         self.max_energy = max(self.max_energy, ke)
-        try:
-            self._csv.writerow(
-                [
-                    f"{sim.time:.9g}",
-                    sim.step_count,
-                    f"{ke:.9g}",
-                    d["contacts"],
-                    f"{d['max_overlap_ratio']:.6g}",
-                ]
-            )
-            self._file.flush()
-        except OSError as exc:
-            raise OutputError(f"writing {run.out / 'timeseries.csv'}: {exc.strerror}") from None
+        self._series.write(
+            run,
+            [
+                f"{sim.time:.9g}",
+                sim.step_count,
+                f"{ke:.9g}",
+                d["contacts"],
+                f"{d['max_overlap_ratio']:.6g}",
+            ],
+        )
 
     def finish(self, run: Run) -> None:
-        if self._file is not None:
-            try:
-                self._file.close()
-            except OSError:
-                pass
+        self._series.close()
 
     def report(self, run: Run) -> dict[str, Any]:
         c = run.sim.scene.contact
