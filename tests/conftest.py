@@ -60,3 +60,26 @@ def scene(
         else:
             s[k] = v
     return s
+
+
+def ten_to_one_pour(**sections: Any) -> dict[str, Any]:
+    """150 glass particles of log-normal radii spanning 10:1 (1-10 mm, median 3 mm) poured
+    from rest into a 16 cm vessel under gravity (dt 1e-6 s); sections as for scene()."""
+    s = scene([], 1e-6, 1, forces={"gravity": [0.0, -9.81]}, **sections)
+    s["particles"] = [
+        {
+            "kind": "pour",
+            "count": 150,
+            "material": "glass",
+            "radius_distribution": {
+                "distribution": "lognormal",
+                "median": 0.003,
+                "sigma": 0.7,
+                "min": 0.001,
+                "max": 0.01,
+            },
+            "region": [-0.08, 0.0, 0.08, 0.25],
+        }
+    ]
+    s["vessel"] = {"xmin": -0.08, "xmax": 0.08, "material": "wall"}
+    return s

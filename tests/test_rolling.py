@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import FLOOR, scene
+from conftest import FLOOR, scene, ten_to_one_pour
 
 from taichi_dem import Simulation
 
@@ -40,26 +40,9 @@ def test_rolling_sphere_stops_at_the_closed_form_distance():
 
 
 def _pour(rolling: dict | None) -> Simulation:
-    s = scene([], 1e-6, 1, forces={"gravity": [0.0, -9.81]})
-    s["particles"] = [
-        {
-            "kind": "pour",
-            "count": 150,
-            "material": "glass",
-            "radius_distribution": {
-                "distribution": "lognormal",
-                "median": 0.003,
-                "sigma": 0.7,
-                "min": 0.001,
-                "max": 0.01,
-            },
-            "region": [-0.08, 0.0, 0.08, 0.25],
-        }
-    ]
-    s["vessel"] = {"xmin": -0.08, "xmax": 0.08, "material": "wall"}
-    if rolling:
-        s["contact"] = {"rolling": rolling}
-    return Simulation(s)
+    return Simulation(
+        ten_to_one_pour(contact={"rolling": rolling}) if rolling else ten_to_one_pour()
+    )
 
 
 def test_ten_to_one_bed_settles_with_nothing_rolling():

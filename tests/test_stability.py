@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import FLOOR, GLASS, scene
+from conftest import FLOOR, GLASS, scene, ten_to_one_pour
 
 from taichi_dem import BlowUpError, SceneError, Simulation
 from taichi_dem.beds import bed_particles, bed_scene
@@ -146,23 +146,7 @@ def test_ten_to_one_bed_settles():
 
     Reference: energy dissipation of the critically damped contacts (Eqs. 30-31).
     """
-    s = scene([], 1e-6, 1, forces={"gravity": [0.0, -9.81]})
-    s["particles"] = [
-        {
-            "kind": "pour",
-            "count": 150,
-            "material": "glass",
-            "radius_distribution": {
-                "distribution": "lognormal",
-                "median": 0.003,
-                "sigma": 0.7,
-                "min": 0.001,
-                "max": 0.01,
-            },
-            "region": [-0.08, 0.0, 0.08, 0.25],
-        }
-    ]
-    s["vessel"] = {"xmin": -0.08, "xmax": 0.08, "material": "wall"}
+    s = ten_to_one_pour()
     sim = Simulation(s)
     r = sim.particles.radius
     assert r.max() / r.min() > 9
