@@ -9,11 +9,10 @@ from typing import Any
 import yaml
 
 from .errors import SceneError
-from .files import read_text
 from .scene import SceneConfig
 from .schema import _build, given, reference_markdown
 from .validate import _validate
-from .yaml_io import yaml_load, yaml_problem
+from .yaml_io import load_yaml_file, yaml_load, yaml_problem
 
 # ----------------------------------------------------------------------------- public API
 
@@ -115,11 +114,7 @@ def load_scene(
         raw = copy.deepcopy(source)
     else:
         path = Path(source)
-        text = read_text(path, "", "scene file")
-        try:
-            raw = yaml_load(text, "", f"of {path}")
-        except yaml.YAMLError as exc:
-            raise SceneError("", f"{path} is not valid YAML: {yaml_problem(exc)}") from None
+        raw = load_yaml_file(path, "scene file")
         base_dir = str(path.parent)
         stem = path.stem
     if not isinstance(raw, dict):

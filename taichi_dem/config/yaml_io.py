@@ -4,11 +4,13 @@ duplicate keys (PyYAML would silently keep the last one)."""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
 import yaml
 
 from .errors import SceneError
+from .files import read_text
 
 
 class _Loader(yaml.SafeLoader):
@@ -95,3 +97,13 @@ def yaml_problem(exc: yaml.YAMLError) -> str:
         context = f" ({exc.context})" if exc.context else ""
         return f"{exc.problem}{context}{pos}"
     return " ".join(str(exc).split())
+
+
+def load_yaml_file(path: Path, what: str) -> Any:
+    """The content of a YAML file (``what``: "scene file", "sweep file"), refusing an
+    unreadable file, duplicate keys and invalid YAML with one line naming the path."""
+    text = read_text(path, "", what)
+    try:
+        return yaml_load(text, "", f"of {path}")
+    except yaml.YAMLError as exc:
+        raise SceneError("", f"{path} is not valid YAML: {yaml_problem(exc)}") from None

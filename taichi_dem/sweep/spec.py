@@ -24,11 +24,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ..config import SceneConfig, SceneError, load_scene
-from ..config.files import read_text
-from ..config.yaml_io import yaml_load, yaml_problem
+from ..config.yaml_io import load_yaml_file
 
 __all__ = ["PlotSpec", "Run", "Sweep", "check_scenes", "default_outputs", "load_sweep"]
 
@@ -211,11 +208,7 @@ def load_sweep(
     added to its ``set``, and so are part of the run ids. Raises SceneError naming the key.
     """
     path = Path(path)
-    text = read_text(path, "", "sweep file")
-    try:
-        raw = yaml_load(text, "", f"of {path}")
-    except yaml.YAMLError as exc:
-        raise SceneError("", f"{path} is not valid YAML: {yaml_problem(exc)}") from None
+    raw = load_yaml_file(path, "sweep file")
     if not isinstance(raw, dict):
         raise SceneError("", f"a sweep file is a mapping with the keys {', '.join(KEYS)}")
     for key in raw:
