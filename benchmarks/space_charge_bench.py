@@ -222,7 +222,8 @@ def step_reference_table(args: argparse.Namespace) -> None:
 
 
 def scene_table(args: argparse.Namespace) -> None:
-    """Particle-steps per second of the toner scene, space charge on and off (see top)."""
+    """Particle-steps per second of the toner scene, space charge off and on (for each
+    --refresh K), the variants' timed runs interleaved (see top)."""
     from pathlib import Path
 
     from taichi_dem import Simulation
@@ -230,16 +231,20 @@ def scene_table(args: argparse.Namespace) -> None:
     base = Path(__file__).resolve().parent.parent / "configs" / "toner_space_charge.yaml"
     print(
         f"\ntoner scene ({base.name}), {args.precision}, layout {args.mode}, "
-        f"{args.threads} thread(s): particle-steps/s, median of {args.repeats} (min-max)\n"
+        f"{args.threads} thread(s): particle-steps/s, median of {args.repeats} (min-max), "
+        "the variants' repeats interleaved\n"
     )
     print("| N | box | space charge | set-up s | compile s | steps timed | particle-steps/s | "
           "us per particle-step |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|")
-    rates: dict[tuple[int, bool], float] = {}
+    variants: list[int] = [0, *args.refresh]  # 0: off, K: on, evaluated every K steps
+    rates: dict[tuple[int, int], float] = {}
     for n in args.scene_sizes:
         periods = max(1, round(n / 300))
         half = periods * 200e-6
-        for on in (False, True):
+        steps = max(20, int(2e6 / n))
+        sims, setup = {}, {}
+        for k in variants:
             over = [
                 f"particles.0.count={n}",
                 f"domain.xmin={-half}",
@@ -247,40 +252,47 @@ def scene_table(args: argparse.Namespace) -> None:
                 f"particles.0.x_range=[{-half}, {half}]",
                 f"simulation.precision={args.precision}",
                 f"simulation.mode={args.mode}",
+                "forces.space_charge.enabled=false"
+                if k == 0
+                else f"forces.space_charge.refresh_every={k}",
             ]
-            if not on:
-                over.append("forces.space_charge.enabled=false")
             t0 = time.perf_counter()
             sim = Simulation(base, overrides=over, threads=args.threads)
             t1 = time.perf_counter()
             sim.advance(1)
             t2 = time.perf_counter()
             sim.advance(200)
-            steps = max(20, int(2e6 / n))
-            ts = []
-            for _ in range(args.repeats):
+            sims[k], setup[k] = sim, (t1 - t0, t2 - t1)
+        ts: dict[int, list[float]] = {k: [] for k in variants}
+        for _ in range(args.repeats):
+            for k in variants:
                 t = time.perf_counter()
-                sim.advance(steps)
-                ts.append(time.perf_counter() - t)
-            rate = [n * steps / x for x in ts]
+                sims[k].advance(steps)
+                ts[k].append(time.perf_counter() - t)
+        for k in variants:
+            rate = [n * steps / x for x in ts[k]]
             med = statistics.median(rate)
-            rates[(n, on)] = med
+            rates[(n, k)] = med
+            label = "off" if k == 0 else f"on, every {k} step{'s' if k > 1 else ''}"
             print(
-                f"| {n} | {2 * half * 1e3:g} mm | {'on' if on else 'off'} | {t1 - t0:.1f} | "
-                f"{t2 - t1:.1f} | {steps} | {med:.3g} ({min(rate):.3g}-{max(rate):.3g}) | "
+                f"| {n} | {2 * half * 1e3:g} mm | {label} | {setup[k][0]:.1f} | "
+                f"{setup[k][1]:.1f} | {steps} | {med:.3g} ({min(rate):.3g}-{max(rate):.3g}) | "
                 f"{1e6 / med:.3f} |",
                 flush=True,
             )
+        del sims
     print()
     for n in args.scene_sizes:
-        if (n, True) in rates:
-            print(f"N = {n}: on / off cost ratio {rates[(n, False)] / rates[(n, True)]:.2f}")
+        for k in args.refresh:
+            print(f"N = {n}: on (every {k}) / off cost ratio "
+                  f"{rates[(n, 0)] / rates[(n, k)]:.2f}")  # fmt: skip
     sizes = sorted(args.scene_sizes)
     if len(sizes) > 1:
-        for on in (False, True):
+        for k in variants:
             a, b = sizes[0], sizes[-1]
-            per = [1e6 / rates[(n, on)] for n in (a, b)]
-            print(f"space charge {'on' if on else 'off'}: cost per particle-step grows "
+            per = [1e6 / rates[(n, k)] for n in (a, b)]
+            label = "off" if k == 0 else f"on (every {k})"
+            print(f"space charge {label}: cost per particle-step grows "
                   f"{per[1] / per[0]:.2f}x from N = {a} to {b} (1.00: linear)")  # fmt: skip
 
 
@@ -296,6 +308,9 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer method rows")
     ap.add_argument("--scene-sizes", type=int, nargs="+", default=[1000, 10000, 100000])
     ap.add_argument("--mode", default="fused", choices=["fused", "parallel"])
+    ap.add_argument(
+        "--refresh", type=int, nargs="+", default=[1, 2], help="refresh_every K of the 'on' rows"
+    )
     ap.add_argument("--only-scene", action="store_true", help="the scene table alone")
     args = ap.parse_args()
     init_taichi("cpu", args.precision, threads=args.threads)

@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from . import partition as P
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays
 
-FORMAT = 3  # 3: float32 positions in local frames (org + kin)
-#: formats read: 2 (absolute positions, org taken as 0) and 3
-READABLE = (2, 3)
+FORMAT = 4  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags
+#: formats read: 2 (absolute positions, org taken as 0), 3 (its field cache taken as stale), 4
+READABLE = (2, 3, 4)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 
 
@@ -93,6 +94,12 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
     if "org" not in state and "kin" in state:
         # format 2: positions absolute, i.e. every particle in the frame at lattice point 0
         state["org"] = np.zeros((len(state["kin"]), 2), dtype=np.int32)
+    if meta["format"] < 4 and "flags" in state:
+        # 10 flags and no field cache: the next step evaluates the prepare-stage fields
+        flags = np.zeros(P.N_FLAGS, np.int32)
+        flags[: len(state["flags"])] = state["flags"]
+        flags[P.F_FIELD_STALE] = 1
+        state["flags"] = flags
     particles = ParticleArrays(
         **{f.name: parts[f.name] for f in dataclasses.fields(ParticleArrays)}
     )

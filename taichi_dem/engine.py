@@ -42,7 +42,7 @@ CPU_BLOCK = 512
 
 ARGS = (
     "kin", "org", "acc", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
-    "prop", "mat", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
+    "fcache", "prop", "mat", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
     "cells", "pcell", "tiles", "xr", "xi", "xv",
 )  # fmt: skip
 
@@ -256,7 +256,7 @@ class Engine:
             time = ti.cast(step, real) * d.prm[ti.static(L.p_dt)]
             for fo in ti.static(forces):
                 if ti.static(fo.has_prepare):
-                    fo.prepare(d, time)
+                    fo.prepare(d, step, time)
 
         @ti.func
         def fused_step(d: ti.template(), step, s):
@@ -335,7 +335,7 @@ class Engine:
         def run_fused(
             nsteps: ti.i32, step0: ti.i64,
             kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
-            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
+            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ) -> ti.i32:  # fmt: skip
@@ -343,7 +343,8 @@ class Engine:
             return fused_body(
                 bundle(
                     kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
+                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
+                    prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 ),
@@ -354,7 +355,7 @@ class Engine:
         @ti.kernel
         def rebuild_parallel(
             kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
-            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
+            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
@@ -362,7 +363,8 @@ class Engine:
             rebuild_body(
                 bundle(
                     kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
+                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
+                    prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 )
@@ -371,7 +373,7 @@ class Engine:
         @ti.kernel
         def cells_from_xref(
             kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
-            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
+            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
@@ -379,7 +381,8 @@ class Engine:
             part.cells_of_last_build(
                 bundle(
                     kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
+                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
+                    prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 )
@@ -389,7 +392,7 @@ class Engine:
         def step_parallel(
             step: ti.i64, s: ti.i32,
             kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
-            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1,
+            wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ) -> ti.i32:  # fmt: skip
@@ -397,7 +400,8 @@ class Engine:
             return parallel_body(
                 bundle(
                     kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, prop=prop, mat=mat,
+                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
+                    prop=prop, mat=mat,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 ),

@@ -133,6 +133,8 @@ class Model:
     dev: dict[str, Any] = field(default_factory=dict)
     #: elements of the force scratch arrays xr, xi, xv (see BodyForce.scratch_sizes)
     scratch_sizes: tuple[int, int, int] = (0, 0, 0)
+    #: vec2 entries of the State's fcache (n when a force has a prepare stage, else 1)
+    field_cache_size: int = 1
 
     @property
     def lattice(self) -> float:
@@ -220,6 +222,8 @@ class Model:
                     model.iprm[lay.iparams[f"x_{f.name}_{key}"]] = sizes[slot]
                     sizes[slot] += int(need[slot])
         model.scratch_sizes = (sizes[0], sizes[1], sizes[2])
+        if any(f.has_prepare for f in comps.forces):
+            model.field_cache_size = model.n
         return model
 
     def upload(self) -> None:

@@ -40,7 +40,9 @@ F_BLOWUP_WALL = 6
 F_REBUILD = 7  # 1: rebuild (carry from the current lists), 2: refill from layer [1]
 F_REBUILDS = 8  # rebuilds since the host last read the flags
 F_BLOWUP_COUNT = 9  # guard firings in this launch (the first one records)
-N_FLAGS = 10
+F_FIELD_STALE = 10  # 1: the cached prepare-stage fields are stale (set_state): evaluate now
+F_FIELD_GO = 11  # 1: the prepare stage evaluates in this step (refresh_every), 0: keeps cache
+N_FLAGS = 12
 
 OVERFLOW_KINDS = {1: "pair", 2: "wall"}
 

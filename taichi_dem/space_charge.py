@@ -51,7 +51,9 @@ loop statement, so nothing is carried between offloaded tasks in a local.  Scrat
 (``scratch_sizes``), with ``m = max(M, 1)``: ``xr`` = table ``(n, 6)`` | left ``(n_b, m)`` |
 right ``(n_b, m)`` | aux ``(3, m)``; ``xi`` = bin of each particle ``(n)`` | counts ``(n_b)``
 | starts ``(n_b + 1)`` | order ``(n)`` | bin of each slot of order ``(n)``; ``xv`` = near
-accumulator ``(n)`` | field ``(n)``.
+accumulator ``(n)``. The field is written to ``d.fcache`` (vec2 per particle: the engine's
+State array, so that a field kept between refreshes survives restart and blow-up restores; the
+output array in the standalone kernel).
 ``space_charge_kernel`` runs them in one launch for the standalone ``SpaceChargeField``
 (which owns its scratch arrays); the engine runs them in the prepare stage of a step.
 Everything is an ndarray or a runtime scalar (compiled once per dtype); the stages are in
@@ -73,7 +75,6 @@ import taichi as ti
 from taichi_dem.space_charge_stages import (
     _N_COLS,
     MAX_SUB,
-    _ip,
     sc_bin,
     sc_far_sums,
     sc_field,
@@ -113,7 +114,9 @@ REAL_PARAMS = ("x0", "period", "width", "gap", "ymin", "self", "inv_depth")
 INT_PARAMS = ("n", "nb", "sub", "modes", "sym", "or", "oi", "ov")
 
 
-def SpaceChargeIndex(lam_col: int, part: Any = None, **indices: int) -> SimpleNamespace:  # noqa: N802
+def SpaceChargeIndex(  # noqa: N802
+    lam_col: int, part: Any = None, gate: int = -1, **indices: int
+) -> SimpleNamespace:
     """Static indices of the stages' runtime scalars: ``p_<name>`` in ``d.prm`` for
     REAL_PARAMS (``x0``, ``period``, ``width`` [m]: box origin, period, bin width; ``gap``
     [m]; ``ymin`` [m]: clamp; ``self``: factor of the own image field, 1 or 0;
@@ -122,7 +125,8 @@ def SpaceChargeIndex(lam_col: int, part: Any = None, **indices: int) -> SimpleNa
     ``lam_col``: the line charge is ``d.prop[i][lam_col] * inv_depth`` (``lam = q / D``), or
     ``d.prop[i]`` itself for ``lam_col = -1``. ``part``: the engine's Partition when positions
     are in local frames (``d.kin`` relative to ``d.org``; its ``absolute`` gives metres), None
-    when ``d.kin`` holds absolute positions (standalone, float64 engine)."""
+    when ``d.kin`` holds absolute positions (standalone, float64 engine). ``gate``: index in
+    ``d.flags`` of the engine's evaluate-this-step flag (``refresh_every``), -1: always."""
     want = {f"p_{k}" for k in REAL_PARAMS} | {f"i_{k}" for k in INT_PARAMS}
     if set(indices) != want:
         raise ValueError(f"SpaceChargeIndex needs exactly {sorted(want)}, got {sorted(indices)}")
@@ -131,6 +135,7 @@ def SpaceChargeIndex(lam_col: int, part: Any = None, **indices: int) -> SimpleNa
         lam_col=int(lam_col),
         part=part if local else None,
         local=local,
+        gate=int(gate),
         **{k: int(v) for k, v in indices.items()},
     )
 
@@ -139,7 +144,7 @@ def scratch_sizes(n: int, n_bins: int, n_modes: int) -> tuple[int, int, int]:
     """Elements of xr, xi, xv the stages use for ``n`` particles, ``n_bins`` bins, ``M``
     modes (layout in the module docstring)."""
     m = max(int(n_modes), 1)
-    return _N_COLS * n + (2 * n_bins + 3) * m, 3 * n + 2 * n_bins + 1, 2 * n
+    return _N_COLS * n + (2 * n_bins + 3) * m, 3 * n + 2 * n_bins + 1, n
 
 
 def far_truncation_bound(gap_m: float, far_m: float, n_modes: int) -> float:
@@ -181,13 +186,6 @@ def _bundle(**arrays: Any) -> _Bundle:
     return b
 
 
-@ti.func
-def _standalone(d: ti.template(), out: ti.template()):
-    sc_stages(d, _STANDALONE)
-    for i in range(_ip(d, _STANDALONE, "n")):
-        out[i] = d.xv[_ip(d, _STANDALONE, "ov") + _ip(d, _STANDALONE, "n") + i]
-
-
 @ti.kernel
 def space_charge_kernel(
     pos: ND1,  # type: ignore[valid-type]
@@ -203,7 +201,9 @@ def space_charge_kernel(
     ``out`` (vec2 ndarrays): the stages in order, one launch; ``xr``, ``xi``, ``xv`` the
     scratch arrays (``scratch_sizes``), ``prm``, ``iprm`` the runtime scalars in the order of
     REAL_PARAMS and INT_PARAMS."""
-    _standalone(_bundle(kin=pos, prop=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm), out)
+    sc_stages(
+        _bundle(kin=pos, prop=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, fcache=out), _STANDALONE
+    )
 
 
 def _real() -> Any:

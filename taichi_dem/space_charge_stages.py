@@ -73,6 +73,18 @@ def _sorted_bins(d: ti.template(), ix: ti.template()):
 
 
 @ti.func
+def _go(d: ti.template(), ix: ti.template()):
+    """1 when the field is evaluated this step, 0 when the cached one is kept (every loop
+    bound of the stages is multiplied by it: a zero-trip loop keeps the tasks of the parallel
+    layout, an ``if`` around them would serialise them): ``d.flags[ix.gate]`` in the engine
+    (``forces.space_charge.refresh_every``), always 1 in the standalone kernel."""
+    go = 1
+    if ti.static(ix.gate >= 0):
+        go = d.flags[ti.static(ix.gate)]
+    return go
+
+
+@ti.func
 def _xy0(d: ti.template(), ix: ti.template(), i):
     """Position [m] of particle i relative to the box origin, ``(x - x0, y)``: from ``d.kin``
     itself, or, when the engine keeps float32 positions in local frames, as
@@ -105,10 +117,10 @@ def _lam(d: ti.template(), ix: ti.template(), i):
 def sc_bin(d: ti.template(), ix: ti.template()):
     """Bin ``floor(((x - x0) mod P) / w_b)`` of every particle, then a serial (deterministic)
     counting sort: slots ``starts[b] .. starts[b+1]`` of ``order`` are bin ``b``'s particles."""
-    for b in range(_ip(d, ix, "nb")):
+    for b in range(_ip(d, ix, "nb") * _go(d, ix)):
         _ob, oc, _os, _oo = _int_offsets(d, ix)
         d.xi[oc + b] = 0
-    for i in range(_ip(d, ix, "n")):
+    for i in range(_ip(d, ix, "n") * _go(d, ix)):
         ob, oc, _os, _oo = _int_offsets(d, ix)
         period = _rp(d, ix, "period")
         xy = _xy0(d, ix, i)
@@ -118,14 +130,14 @@ def sc_bin(d: ti.template(), ix: ti.template()):
         d.xi[ob + i] = b
         ti.atomic_add(d.xi[oc + b], 1)
     ti.loop_config(serialize=True)
-    for b in range(_ip(d, ix, "nb")):
+    for b in range(_ip(d, ix, "nb") * _go(d, ix)):
         _ob, oc, os, _oo = _int_offsets(d, ix)
         if b == 0:
             d.xi[os] = 0
         d.xi[os + b + 1] = d.xi[os + b] + d.xi[oc + b]
         d.xi[oc + b] = d.xi[os + b]
     ti.loop_config(serialize=True)
-    for i in range(_ip(d, ix, "n")):
+    for i in range(_ip(d, ix, "n") * _go(d, ix)):
         ob, oc, _os, oo = _int_offsets(d, ix)
         b = d.xi[ob + i]
         slot = d.xi[oc + b]
@@ -139,7 +151,7 @@ def sc_tabulate(d: ti.template(), ix: ti.template()):
     """Per particle in bin order, the inputs of (N1) and (F1): ``exp(+-a xi)`` (``xi`` the
     position in its bin), ``sin/cos(a y)``, ``K = lambda / (4 eps0 h)``, ``K sin(2 a y)``;
     zeroes the near-field accumulator."""
-    for k in range(_ip(d, ix, "n")):
+    for k in range(_ip(d, ix, "n") * _go(d, ix)):
         ot, _ol, _or, _oa = _real_offsets(d, ix)
         _ob, _oc, _os, oo = _int_offsets(d, ix)
         gap = _rp(d, ix, "gap")
@@ -174,7 +186,7 @@ def sc_far_sums(d: ti.template(), ix: ti.template()):
     Then the ring scans, in place: ``left[b]`` becomes the sum over all sources and copies
     left of the right edge of bin ``b``, ``L_b = r_n L_{b-1} + B_b``, ``r_n = exp(-k_n w_b)``,
     closed over the period by ``1 / (1 - r_n^{n_b})``; ``right[b]`` likewise to the right."""
-    for b in range(_ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1)):
+    for b in range(_ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1) * _go(d, ix)):
         ot, ol, orr, _oa = _real_offsets(d, ix)
         _ob, _oc, os, _oo = _int_offsets(d, ix)
         n_modes = _ip(d, ix, "modes")
@@ -214,14 +226,14 @@ def sc_far_sums(d: ti.template(), ix: ti.template()):
             if n_modes % 2 == 1:
                 d.xr[lb + n_modes - 1] = d.xr[lb + n_modes - 1] + sa * ela
                 d.xr[rb + n_modes - 1] = d.xr[rb + n_modes - 1] + sa * era
-    for n in range(_ip(d, ix, "modes")):
+    for n in range(_ip(d, ix, "modes") * _go(d, ix)):
         _ot, _ol, _or, oa = _real_offsets(d, ix)
         m = _modes_alloc(d, ix)
         r = ti.exp(-ti.math.pi * (n + 1) * _rp(d, ix, "width") / _rp(d, ix, "gap"))
         d.xr[oa + n] = r
         d.xr[oa + m + n] = 1.0 / (1.0 - r ** _ip(d, ix, "nb"))
     ti.loop_config(serialize=True)
-    for b in range(1, _ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1)):
+    for b in range(1, _ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1) * _go(d, ix)):
         _ot, ol, orr, oa = _real_offsets(d, ix)
         m = _modes_alloc(d, ix)
         nb = _ip(d, ix, "nb")
@@ -229,7 +241,7 @@ def sc_far_sums(d: ti.template(), ix: ti.template()):
             d.xr[ol + b * m + n] = d.xr[ol + b * m + n] + d.xr[oa + n] * d.xr[ol + (b - 1) * m + n]
             rt = orr + (nb - 1 - b) * m + n
             d.xr[rt] = d.xr[rt] + d.xr[oa + n] * d.xr[orr + (nb - b) * m + n]
-    for n in range(_ip(d, ix, "modes")):
+    for n in range(_ip(d, ix, "modes") * _go(d, ix)):
         _ot, ol, orr, oa = _real_offsets(d, ix)
         m = _modes_alloc(d, ix)
         last = ol + (_ip(d, ix, "nb") - 1) * m + n
@@ -237,7 +249,7 @@ def sc_far_sums(d: ti.template(), ix: ti.template()):
         d.xr[orr + n] = d.xr[orr + n] * d.xr[oa + m + n]
         d.xr[oa + 2 * m + n] = d.xr[oa + n]
     ti.loop_config(serialize=True)
-    for b in range((_ip(d, ix, "nb") - 1) * ti.min(_ip(d, ix, "modes"), 1)):
+    for b in range((_ip(d, ix, "nb") - 1) * ti.min(_ip(d, ix, "modes"), 1) * _go(d, ix)):
         _ot, ol, orr, oa = _real_offsets(d, ix)
         m = _modes_alloc(d, ix)
         nb = _ip(d, ix, "nb")
@@ -308,7 +320,7 @@ def _colour_count(d: ti.template(), ix: ti.template(), c: ti.template()):
     n_sub = _ip(d, ix, "sub")
     n_par = _ip(d, ix, "nb") - n_sub
     count = ti.max(0, (n_par - c + n_sub) // (n_sub + 1)) * ti.cast(c <= n_sub, ti.i32)
-    return count * _ip(d, ix, "sym")
+    return count * _ip(d, ix, "sym") * _go(d, ix)
 
 
 @ti.func
@@ -321,18 +333,18 @@ def sc_near_pairs(d: ti.template(), ix: ti.template()):
         for m in range(_colour_count(d, ix, c)):
             _near_half_shell(d, ix, c + m * (_ip(d, ix, "sub") + 1))
     ti.loop_config(serialize=True)
-    for m in range(_ip(d, ix, "sub") * _ip(d, ix, "sym")):
+    for m in range(_ip(d, ix, "sub") * _ip(d, ix, "sym") * _go(d, ix)):
         _near_half_shell(d, ix, _ip(d, ix, "nb") - _ip(d, ix, "sub") + m)
 
 
 @ti.func
 def sc_field(d: ti.template(), ix: ti.template()):
-    """Field at every particle [V/m] into the field block of xv (by particle index): the
+    """Field at every particle [V/m] into ``d.fcache`` (by particle index): the
     ``2 s + 1`` near bins by (N1) (from the accumulator if the near pairs were summed
     symmetrically, else summed here per target), the own image ``-K cot(2 a y)``
     (``self_image_field_y``, times the ``self`` factor) and all bins ``s + 1`` or more away
     by the modal sums (F1) of ``sc_far_sums``."""
-    for k in range(_ip(d, ix, "n")):
+    for k in range(_ip(d, ix, "n") * _go(d, ix)):
         ot, ol, orr, _oa = _real_offsets(d, ix)
         ob, _oc, os, oo = _int_offsets(d, ix)
         oacc = _ip(d, ix, "ov")
@@ -419,7 +431,7 @@ def sc_field(d: ti.template(), ix: ti.template()):
                 fya += ca * (sla + sra)
             ex += 4.0 * (fxa + fxb)
             ey -= 4.0 * (fya + fyb)
-        d.xv[oacc + _ip(d, ix, "n") + d.xi[oo + k]] = ti.Vector([ex, ey])
+        d.fcache[d.xi[oo + k]] = ti.Vector([ex, ey])
 
 
 @ti.func

@@ -3,9 +3,10 @@
 A :class:`State` holds positions, velocities, angular velocities, force and torque
 accumulators, the positions of the last table build, each particle's first contact with the
 recorded walls, the pair and wall contact tables (active flags and history, both layers), the
-control flags and the step count. :meth:`State.to_host` / :meth:`State.from_host` move all of
-it to and from numpy (checkpoints, restart), :meth:`State.snapshot` / :meth:`State.restore`
-copy it on the device (the blow-up guard). The binning grid (sorted cell lists) is scratch
+control flags, the field a prepare stage keeps between refreshes and the step count.
+:meth:`State.to_host` / :meth:`State.from_host` move all of it to and from numpy (checkpoints,
+restart), :meth:`State.snapshot` / :meth:`State.restore` copy it on the device (the blow-up
+guard). The binning grid (sorted cell lists) is scratch
 (rebuilt from the state) and live in :class:`Scratch`.
 """
 
@@ -18,7 +19,7 @@ import numpy as np
 import taichi as ti
 
 from .model import Model
-from .partition import F_REBUILD, N_FLAGS
+from .partition import F_FIELD_STALE, F_REBUILD, N_FLAGS
 from .runtime import numpy_real
 
 #: arrays of a State, in the order of checkpoints (name -> layer/shape description)
@@ -36,6 +37,7 @@ STATE_ARRAYS = (
     "wlh",
     "flags",
     "fvals",
+    "fcache",
 )
 
 
@@ -102,6 +104,7 @@ class State:
             k[:, :2] -= g * h
         self.kin.from_numpy(k.astype(real))
         self.org.from_numpy(g)
+        self.flags_set(F_FIELD_STALE, 1)  # fields kept between refreshes are of old positions
 
     def flags_set(self, index: int, value: int) -> None:
         self.flags[index] = value
@@ -118,6 +121,8 @@ class State:
     def from_host(self, data: dict[str, np.ndarray]) -> None:
         """Overwrite every array from numpy copies of the same shapes (see :meth:`to_host`)."""
         for k in STATE_ARRAYS:
+            if k == "fcache" and k not in data:
+                continue  # an older checkpoint: its flags mark the field cache stale
             a = self.arrays[k]
             src = np.ascontiguousarray(data[k])
             if tuple(src.shape) != tuple(a.to_numpy().shape):
@@ -174,6 +179,9 @@ def _allocate(model: Model, cap: Capacity) -> dict[str, Any]:
         "wlh": ti.ndarray(hist, 2 * n * cap.walls),
         "flags": ti.ndarray(ti.i32, N_FLAGS),
         "fvals": ti.ndarray(tr, 8),
+        # the prepare stage's field at each particle (V/m, space charge), kept between
+        # refreshes (forces.space_charge.refresh_every): part of the state for restarts
+        "fcache": ti.ndarray(vec(2), model.field_cache_size),
     }
 
 

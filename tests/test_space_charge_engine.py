@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_dem import SceneError, Simulation, load_scene
+from taichi_dem import SceneError, Simulation, checkpoint, load_scene
 from taichi_dem import strip_field as sf
 from taichi_dem.forces.space_charge import space_charge_setup
 
@@ -217,9 +217,82 @@ def test_setup_modes_follow_the_tolerance():
          r"forces.space_charge.cutoff: .*no effect"),
         (["forces.space_charge={cutoff: 1.0e-5}"], r"forces.space_charge.depth: missing"),
         (["forces.space_charge={depth: 8.0e-6, n_sub: 5}"], r"forces.space_charge.n_sub: .*1, 2"),
+        (["forces.space_charge={depth: 8.0e-6, refresh_every: 0}"],
+         r"forces.space_charge.refresh_every: .*whole number of steps, 1 to 1000000"),
+        (["forces.space_charge={depth: 8.0e-6, enabled: false, refresh_every: 2}"],
+         r"forces.space_charge.refresh_every: .*no effect"),
     ],
 )  # fmt: skip
 def test_scene_checks(over, match):
     """Bad forces.space_charge sections are refused with one line naming the key."""
     with pytest.raises(SceneError, match=match):
         load_scene(TONER, over)
+
+
+def _kept(k: int, mode: str = "fused") -> Simulation:
+    """The 90-toner rows scene with the field evaluated every k steps."""
+    over = [rows(), "forces.electrostatic.periods=null", "simulation.steps=400",
+            f"forces.space_charge={{depth: {DEPTH}, refresh_every: {k}}}", DRAG,
+            f"simulation.mode={mode}"]  # fmt: skip
+    return Simulation(TONER, overrides=over)
+
+
+def _field(sim: Simulation) -> np.ndarray:
+    return sim.st.fcache.to_numpy()
+
+
+def test_refresh_every_keeps_the_field_of_its_last_evaluation():
+    """refresh_every: 3 evaluates the field in steps 0, 3, 6, ... and keeps it in between:
+    the field applied in steps 6-8 is the one of the positions at the start of step 6, to the
+    bit the field an every-step run evaluates from that state, and within 1e-6 of the rms
+    field of the float64 all-pairs reference (strip_field.field_at_particles; the far
+    truncation bound is 1e-4 per source, the measured error ~1e-7); step 9 evaluates anew.
+    After set_state the next step evaluates whatever its number (the kept field would be of
+    the old positions). Reference: an every-step (refresh_every: 1) simulation loaded with the
+    same state, and strip_field."""
+    sim, every = _kept(3), _kept(1)
+    sim.advance(6)
+    s6, k6 = sim.save_state(), sim.kinematics()
+    every.load_state(s6)
+    every.advance(1)
+    sim.advance(1)
+    assert np.array_equal(_field(sim), _field(every))
+    d = sim.scene.domain
+    lam = sim.model.charge / DEPTH
+    ref = sf.field_at_particles(
+        np.stack([k6[:, 0] - d.xmin, k6[:, 1]], 1), lam, sf.StripGeometry(H, d.xmax - d.xmin)
+    )
+    rms = np.sqrt((ref**2).sum(1).mean())
+    assert np.abs(_field(sim) - ref).max() < 1e-6 * rms
+    e6 = _field(sim)
+    sim.advance(2)  # steps 7, 8 keep it while the toner move
+    assert np.array_equal(_field(sim), e6)
+    assert not np.array_equal(sim.kinematics(), k6)
+    s9 = sim.save_state()
+    sim.advance(1)  # step 9 evaluates
+    every.load_state(s9)
+    every.advance(1)
+    assert not np.array_equal(_field(sim), e6)
+    assert np.array_equal(_field(sim), _field(every))
+    k = sim.kinematics()
+    sim.set_state(y=k[:, 1] - 1e-6)  # step 10 would keep the field of step 9
+    every.load_state(sim.save_state())
+    sim.advance(1)
+    every.advance(1)
+    assert np.array_equal(_field(sim), _field(every))
+
+
+@pytest.mark.parametrize("mode", ["fused", "parallel"])
+def test_resume_between_refreshes_is_bit_identical(tmp_path, mode):
+    """refresh_every: 3, a checkpoint at step 7 (two steps after an evaluation at 6): 7 steps,
+    checkpoint, a new Simulation from it, 7 more steps give the positions and velocities of
+    14 straight steps to the bit, because the kept field is part of the State (fcache).
+    Reference: the uninterrupted run."""
+    straight = _kept(3, mode)
+    straight.advance(14)
+    first = _kept(3, mode)
+    first.advance(7)
+    resumed = checkpoint.restore(checkpoint.save(first, tmp_path / "ck.npz"), scene=None)
+    resumed.advance(7)
+    assert np.array_equal(straight.kinematics(), resumed.kinematics())
+    assert np.abs(straight.kinematics()[:, 2:4]).max() > 0

@@ -184,3 +184,107 @@ def test_detachment_field_at_realistic_adhesion(fraction):
         assert fates(sim).fate[0] == "on_roll"
     else:
         assert fates(sim).fate[0] != "on_roll" and y < H - R - 1e-6  # it left (and landed)
+
+
+FEED_BOX = 50e-6  # h / 4: the layer's lateral structure is screened to < 1e-40 at the roll
+
+
+def hexagonal_limit_count(width: float) -> int:
+    """Toner (4 um) of a hexagonal layer on the OPC, rows of floor(width / 2R) at the pitch
+    of touching rows, filled until its moment sum q y / (P D) reaches eps0 dV."""
+    per_row = int(width // (2 * R))
+    pitch = math.sqrt((2 * R) ** 2 - (width / per_row / 2) ** 2)
+    total, count = 0.0, 0
+    while total < sf.EPS0 * DV:
+        total += Q * (R + (count // per_row) * pitch) / (width * DEPTH)
+        count += 1
+    return count
+
+
+def _feed(image_force: bool, offered: int) -> tuple[float, float, int, Simulation]:
+    """Offer toner one at a time at the roll (see the test) until one does not develop;
+    returns the developed layer's moment / eps0 dV then and before its last toner landed,
+    the toner developed and the last simulation."""
+    width = FEED_BOX
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    layer = np.zeros((0, 5))  # x, y, vx, vy, omega of the developed toner
+    sc = (
+        f"forces.space_charge={{depth: {DEPTH}, cutoff: 1.5e-5, "
+        f"image_force: {str(image_force).lower()}}}"
+    )
+    limit = sf.EPS0 * DV
+    before, charge = 0.0, np.zeros(0)
+    for k in range(offered):
+        m = moment(charge, layer[:, 1], width)
+        x_feed = ((k * golden) % 1.0 - 0.5) * width
+        kin = np.vstack([layer, [x_feed, H - R - 1e-9, 0.0, 0.0, 0.0]])
+        sim = Simulation(TONER, overrides=_listed(width, kin, sc))
+        sim.set_state(vx=kin[:, 2], vy=kin[:, 3], omega=kin[:, 4])
+        y_prev = H
+        for _ in range(80):  # 100 us chunks, at most 8 ms
+            sim.advance(10000)
+            k_now = sim.kinematics()
+            landed = on_opc(fates(sim).fate)
+            if landed.all() and np.abs(k_now[:, 2:4]).max() < 1e-3:
+                break  # landed, and the layer is at rest again
+            if not landed[-1] and abs(k_now[-1, 1] - y_prev) < 1e-8:
+                return m / limit, before / limit, k, sim  # it stays (on the roll or held)
+            y_prev = k_now[-1, 1]
+        else:
+            raise AssertionError(f"toner {k} neither stopped nor developed in 8 ms")
+        layer, before, charge = sim.kinematics(), m, sim.model.charge
+    raise AssertionError(f"all {offered} offered toner developed")
+
+
+def hold_field(y: np.ndarray, image_force: bool, width: float) -> np.ndarray:
+    """E_y [V/m] that holds a lone toner at height y towards the roll: its periodic copies
+    (a row every P in x) and their images, plus its own image if on (strip_field.self_field,
+    the float64 series of the strip Green's function)."""
+    geom = sf.StripGeometry(H, width)
+    lam = Q / DEPTH
+    e = np.array([sf.self_field(np.array([[0.0, v]]), np.array([lam]), geom)[0, 1] for v in y])
+    return e if image_force else e - sf.self_image_field_y(y, lam, H)
+
+
+def _listed(width: float, kin: np.ndarray, *extra: str) -> list[str]:
+    """uniform_bias overrides for 4 um toner at the positions kin[:, :2], without space
+    charge unless extra gives it."""
+    items = ", ".join(f"{{x: {float(x)!r}, y: {float(y)!r}, radius: {R}}}" for x, y in kin[:, :2])
+    over = uniform_bias(
+        width,
+        f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
+        "simulation.seed=null",
+    )
+    return [o for o in over if not o.startswith("forces.space_charge=")] + list(extra)
+
+
+@pytest.mark.parametrize("image_force", [False, True])
+def test_supply_fed_to_the_roll_develops_to_the_space_charge_limit(image_force):
+    """A supply of 3 x N_lim toner (N_lim: a hexagonal layer at M = eps0 dV, 35 in the 50 um
+    box) offered one at a time, at rest at the roll (4 um, 5.9 fC, dV = 1200 V, space charge
+    on): each one that leaves crosses the gap and lands on the developed layer; development
+    stops at the first toner that does not (it stays at the roll or is held in the gap).
+    Reference (sheet formula and strip_field series): the gap field above the layer is
+    (eps0 dV - M) / (eps0 h); a lone toner crossing it is held towards the roll by its own
+    periodic row (copies every P) and their images, and by its own image if image_force is on:
+    E_hold = max over y of that field (hold_field; 6.3 % of dV / h without the own image, 29 %
+    with it in this 2D model, D = 8 um). Quasi-statically a toner develops while
+    eps0 dV - M > eps0 h E_hold, so the layer stops at M_stop = eps0 (dV - h E_hold), reached
+    when the last toner lands: M_before_last < M_stop <= M (the moment when the next one
+    stays), within 1 % of eps0 dV (drag-damped motion, the layer settling). Without the own
+    image this is M = 0.94-0.96 eps0 dV: the issue's limit eps0 dV within 10 %. Control: the
+    same final state with space charge off develops the toner that stayed."""
+    ys = np.linspace(H - R, H / 2, 400)
+    e_hold = float(hold_field(ys, image_force, FEED_BOX).max())
+    expect = 1.0 - H * e_hold / DV
+    n_lim = hexagonal_limit_count(FEED_BOX)
+    m, before, developed, sim = _feed(image_force, offered=3 * n_lim)
+    print(f"\nimage force {image_force}: {developed} of {3 * n_lim} developed (N_lim {n_lim}), "
+          f"M / eps0 dV = {m:.4f}, before the last {before:.4f}, "
+          f"M_stop / eps0 dV = {expect:.4f}")  # fmt: skip
+    assert before - 0.01 < expect <= m + 0.01
+    if not image_force:
+        assert abs(m - 1.0) < 0.1  # the issue's criterion
+    off = Simulation(TONER, overrides=_listed(FEED_BOX, sim.kinematics()))
+    off.advance(30000)
+    assert on_opc(fates(off).fate).all()

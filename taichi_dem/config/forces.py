@@ -104,6 +104,10 @@ def _open_fraction(v: float) -> str | None:
     return None if 0 < v < 1 else "must be in (0, 1)"
 
 
+def _refresh_steps(v: int) -> str | None:
+    return None if 1 <= v <= 1_000_000 else "must be a whole number of steps, 1 to 1000000"
+
+
 _SC_ON = ("enabled", (True,))
 
 
@@ -167,6 +171,17 @@ class SpaceChargeConfig:
         metadata=_meta(
             "each toner's own image field -lambda / (4 eps0 h) cot(pi y / h) (false: only the "
             "other toner and their images)",
+            applies=_SC_ON,
+        ),
+    )
+    refresh_every: int = field(
+        default=1,
+        metadata=_meta(
+            "evaluate the field every K steps and keep it in between (multiple time stepping; "
+            "the force lags by up to K - 1 steps: error ~K v dt / (toner spacing) of the field "
+            "at a toner moving at v, docs/space_charge.md)",
+            "steps",
+            _refresh_steps,
             applies=_SC_ON,
         ),
     )

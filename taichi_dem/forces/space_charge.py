@@ -8,9 +8,10 @@ charge lambda = q / D [C/m], in the strip 0 < y < h between the OPC (y = 0) and 
 potentials belong to the applied field, added by superposition), periodic in x with the box
 period P. The field at disc i is the strip Green's function (G2) summed over every other disc,
 its periodic copies and all plate images, plus the disc's own image field
--lambda_i / (4 eps0 h) cot(pi y_i / h) (``image_force``); it is evaluated once per step, in the
-engine's prepare stage, by the near/far method of :mod:`taichi_dem.space_charge` (exact pairs
-within the cut-off, sine-series modes beyond, error per far source below ``tolerance`` K).
+-lambda_i / (4 eps0 h) cot(pi y_i / h) (``image_force``); it is evaluated once every
+``refresh_every`` steps (default: every step) in the engine's prepare stage, by the near/far
+method of :mod:`taichi_dem.space_charge` (exact pairs within the cut-off, sine-series modes
+beyond, error per far source below ``tolerance`` K).
 Geometry, depth, cut-off and modes are runtime values: changing them compiles nothing.
 """
 
@@ -22,6 +23,7 @@ import taichi as ti
 
 from .. import space_charge as sc
 from ..arrays import CHARGE
+from ..partition import F_FIELD_GO, F_FIELD_STALE
 from ..space_charge_stages import sc_stages
 from .base import BodyForce
 
@@ -70,7 +72,7 @@ class SpaceCharge(BodyForce):
 
     name = "space_charge"
     params = ("sc_x0", "sc_period", "sc_width", "sc_gap", "sc_ymin", "sc_self", "sc_inv_depth")
-    iparams = ("sc_n_bins", "sc_n_sub", "sc_n_modes", "sc_symmetric")
+    iparams = ("sc_n_bins", "sc_n_sub", "sc_n_modes", "sc_symmetric", "sc_refresh")
     has_prepare = True
 
     def bind(self, ns: Any) -> None:
@@ -89,6 +91,7 @@ class SpaceCharge(BodyForce):
         self.ix = sc.SpaceChargeIndex(
             CHARGE,
             self.part,
+            F_FIELD_GO,
             **{f"p_{k}": v for k, v in reals.items()},
             **{f"i_{k}": v for k, v in ints.items()},
         )
@@ -117,19 +120,28 @@ class SpaceCharge(BodyForce):
             "sc_n_sub": s.n_sub,
             "sc_n_modes": s.n_modes,
             "sc_symmetric": 1,
+            "sc_refresh": int(scene.forces.space_charge.refresh_every),
         }
 
     @ti.func
-    def prepare(self, d: ti.template(), time):
-        """E_sc at every particle into the field block of xv: bin sort, tabulation, far
-        sums (F1), near pairs (N1), the own image and the far part at each target."""
+    def prepare(self, d: ti.template(), step, time):
+        """E_sc at every particle into d.fcache: bin sort, tabulation, far sums (F1), near
+        pairs (N1), the own image and the far part at each target; in the steps that are a
+        multiple of refresh_every K, or the first after set_state (flag F_FIELD_STALE), else
+        the field of the last evaluation is kept (multiple time stepping: the force lags by
+        up to K - 1 steps)."""
+        for _ in range(1):  # one task: the gate every stage's loop bounds are multiplied by
+            go = 0
+            if step % d.iprm[ti.static(self.L.i_sc_refresh)] == 0 or d.flags[F_FIELD_STALE]:
+                go = 1
+            d.flags[F_FIELD_GO] = go
+            d.flags[F_FIELD_STALE] = 0
         sc_stages(d, self.ix)
 
     @ti.func
     def force(self, d: ti.template(), i, k, p, time):
         """q E_sc in N (p = prop[i]: charge at index 4; E_sc from prepare)."""
-        base = d.iprm[ti.static(self.L.i_x_space_charge_v)] + d.iprm[ti.static(self.L.i_n)]
-        return p[4] * d.xv[base + i]
+        return p[4] * d.fcache[i]
 
 
 def describe(scene: Any) -> dict[str, Any]:
