@@ -73,10 +73,12 @@ class Engine:
         has_walls = s.has_walls
         n_col = c.n_columns
         n_slots = c.n_slots
-        # one contact's geometry and identity; row: offset of its material pair in tab
+        # one contact's geometry and identity: increments du_n, du_s, d theta over the step
+        # (m, m, rad) and the rates they come from (vn, vs in m/s, wr in rad/s: the dashpots
+        # use the rates, du / dt without a division); row: offset of its material pair in tab
         Geom = ti.types.struct(
-            delta=real, dun=real, dus=real, dth=real, r_star=real, m_star=real, dt=real,
-            kind=ti.i32, row=ti.i32, i=ti.i32, j=ti.i32,
+            delta=real, dun=real, dus=real, dth=real, vn=real, vs=real, wr=real, r_star=real,
+            m_star=real, dt=real, kind=ti.i32, row=ti.i32, i=ti.i32, j=ti.i32,
         )  # fmt: skip
         Data = type("Data", (), {"real": real})
 
@@ -126,15 +128,15 @@ class Engine:
                     n = dvec / dist  # (cos a_ij, sin a_ij), Eq. 5
                     t = ti.Vector([-n[1], n[0]])
                     dv = vi - ti.Vector([kj[2], kj[3]])
-                    dun = dv.dot(n) * dt  # Eq. 6
+                    vn = dv.dot(n)  # du_n / dt, Eq. 6
                     wj = kj[4]
-                    dus = dv.dot(t) * dt
+                    vs = dv.dot(t)
                     if ti.static(rotation):
-                        dus = (dv.dot(t) + ri * wi + rj * wj) * dt  # Eq. 7
+                        vs = dv.dot(t) + ri * wi + rj * wj  # du_s / dt, Eq. 7
                     mj = pj[1]
                     g = Geom(
-                        delta=delta, dun=dun, dus=dus, dth=(wi - wj) * dt,
-                        r_star=ri * rj / (ri + rj), m_star=mi * mj / (mi + mj), dt=dt,
+                        delta=delta, dun=vn * dt, dus=vs * dt, dth=(wi - wj) * dt, vn=vn, vs=vs,
+                        wr=wi - wj, r_star=ri * rj / (ri + rj), m_star=mi * mj / (mi + mj), dt=dt,
                         kind=0, row=(mat_i * nm + d.mat[j]) * n_col, i=i, j=j,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.nbh[slot], g)
@@ -201,17 +203,18 @@ class Engine:
                     touching = not shadowed(d, i, m, gap, n, group, xi)
                 if touching:
                     t = ti.Vector([-n[1], n[0]])
-                    dun = vi.dot(n) * dt
-                    dus = vi.dot(t) * dt
+                    vn = vi.dot(n)
+                    vs = vi.dot(t)
                     if ti.static(rotation):
-                        dus = (vi.dot(t) + ri * wi) * dt
+                        vs = vi.dot(t) + ri * wi
                     if info[2] >= 0:
                         if d.first[i, info[2]][0] < 0.0:
                             xa = part.absolute(d, i, xi)
                             d.first[i, info[2]] = ti.Vector([time, xa[0]])
                     g = Geom(
-                        delta=delta, dun=dun, dus=dus, dth=wi * dt, r_star=ri, m_star=pi[1],
-                        dt=dt, kind=1, row=((nm + d.mat[i]) * nm + info[1]) * n_col, i=i, j=-1,
+                        delta=delta, dun=vn * dt, dus=vs * dt, dth=wi * dt, vn=vn, vs=vs, wr=wi,
+                        r_star=ri, m_star=pi[1], dt=dt, kind=1,
+                        row=((nm + d.mat[i]) * nm + info[1]) * n_col, i=i, j=-1,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.wlh[slot], g)
                     d.wlh[slot] = h

@@ -114,7 +114,7 @@ class ContactModel:
         eta_n = 0.0 * kn
         if ti.static(self.has_damping):
             eta_n = self.damping.eta(d, g, kn)
-        d_n = eta_n * g.dun / g.dt  # Eq. 9
+        d_n = eta_n * g.vn  # Eq. 9 (du_n / dt: the normal rate, no division)
         f_n = 0.0 * kn
         f_s = 0.0 * kn
         m_r = 0.0 * kn

@@ -57,7 +57,7 @@ class ElasticPlasticRolling(SubModel):
             if g.kind == 0:
                 inv_i += 1.0 / self.inertia(d, g.j)
             eta = 2.0 * d.prm[ti.static(self.L.p_zeta_r)] * ti.sqrt(k_r / inv_i)
-            torque = m_r - eta * g.dth / g.dt
+            torque = m_r - eta * g.wr  # d theta / dt = wr
         h[ti.static(self.L.h_m_r)] = m_r
         return h, torque
 
