@@ -7,10 +7,11 @@
 Scene table (first): configs/toner_space_charge.yaml (the paper's gap and waveform, a supply
 of about 5 rows on the roll, adhesion, drag, space charge) with N toner over round(N / 300)
 field periods (the scene's 300 toner per 400 um), stepped by the engine: particle-steps per
-second, space charge on and off (forces.space_charge.enabled: false: same scene, the force not
-compiled), median of --repeats timed runs after set-up, compilation (first step) and 200
-warm-up steps, which are reported apart. Layout 'fused' (one thread, what 'auto' picks on a
-CPU up to 2e5 particles) unless --mode parallel.
+second, space charge off (forces.space_charge.enabled: false: same scene, the force not
+compiled) and on with the field evaluated every K steps for each --refresh K (default 1 and 2;
+the scene file says 2), median of --repeats timed runs, the variants interleaved, after
+set-up, compilation (first step) and 200 warm-up steps, which are reported apart. Layout
+'fused' (one thread, what 'auto' picks on a CPU up to 2e5 particles) unless --mode parallel.
 
 Scene (like a developed toner scene): gap h = 200 um, periodic box of a whole number of field
 periods 2L = 400 um, wide enough for N toner (radii uniform 2.5-4 um, Q/M = 20 uC/g,
@@ -252,9 +253,11 @@ def scene_table(args: argparse.Namespace) -> None:
                 f"particles.0.x_range=[{-half}, {half}]",
                 f"simulation.precision={args.precision}",
                 f"simulation.mode={args.mode}",
-                "forces.space_charge.enabled=false"
-                if k == 0
-                else f"forces.space_charge.refresh_every={k}",
+                *(
+                    ("forces.space_charge.enabled=false", "forces.space_charge.refresh_every=null")
+                    if k == 0
+                    else (f"forces.space_charge.refresh_every={k}",)
+                ),
             ]
             t0 = time.perf_counter()
             sim = Simulation(base, overrides=over, threads=args.threads)

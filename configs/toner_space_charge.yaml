@@ -52,8 +52,12 @@ forces:
     periods: 3
   space_charge:
     depth: 6.4e-6          # m: one disc per mean toner diameter along z
+    refresh_every: 2       # steps: the field evaluated every 2nd step and kept in between
+    # (1.5x faster; this scene with 1, 2, 4: 1.558, 1.562, 1.583 mg/cm^2 developed, against
+    # 1.564 with every step at tolerance 1e-6: the spread of the run's own sensitivity)
     # defaults: cutoff 20 um, tolerance 1e-4 per far source (37 modes), image_force: true;
-    # enabled: false keeps depth for the masses per area and turns the force off
+    # enabled: false keeps depth for the masses per area and turns the force off (with
+    # refresh_every: null, which belongs to the force)
   drag:
     air_viscosity: 1.81e-5 # Pa s
 particles:

@@ -260,7 +260,7 @@ def _listed(width: float, kin: np.ndarray, *extra: str) -> list[str]:
 
 @pytest.mark.parametrize("image_force", [False, True])
 def test_supply_fed_to_the_roll_develops_to_the_space_charge_limit(image_force):
-    """A supply of 3 x N_lim toner (N_lim: a hexagonal layer at M = eps0 dV, 35 in the 50 um
+    """A supply of 3 x N_lim toner (N_lim: a hexagonal layer at M = eps0 dV, 36 in the 50 um
     box) offered one at a time, at rest at the roll (4 um, 5.9 fC, dV = 1200 V, space charge
     on): each one that leaves crosses the gap and lands on the developed layer; development
     stops at the first toner that does not (it stays at the roll or is held in the gap).

@@ -18,6 +18,7 @@ set:
   - domain.xmax=8.0e-4
   - particles.0.x_range=[-8.0e-4, 8.0e-4]
   - forces.electrostatic.periods=1
+  - forces.space_charge.refresh_every=null   # every step (and valid with enabled: false)
 grid:
   forces.electrostatic.v_high: [300.0, 600.0, 900.0, 1200.0, 1500.0]   # V
   forces.space_charge.enabled: [true, false]
