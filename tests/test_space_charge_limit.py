@@ -202,9 +202,11 @@ def hexagonal_limit_count(width: float) -> int:
 
 
 def _feed(image_force: bool, offered: int) -> tuple[float, float, int, Simulation]:
-    """Offer toner one at a time at the roll (see the test) until one does not develop;
-    returns the developed layer's moment / eps0 dV then and before its last toner landed,
-    the toner developed and the last simulation."""
+    """Offer toner at the roll (see the test) until one does not develop: one at a time once
+    the layer's moment passes 0.6 eps0 dV (below both stops), before that in batches (4 below
+    0.45, then 2) spread over the box, all of which must develop. Returns the developed
+    layer's moment / eps0 dV then and before its last toner landed, the toner developed and
+    the last simulation."""
     width = FEED_BOX
     golden = (math.sqrt(5.0) - 1.0) / 2.0
     layer = np.zeros((0, 5))  # x, y, vx, vy, omega of the developed toner
@@ -213,11 +215,15 @@ def _feed(image_force: bool, offered: int) -> tuple[float, float, int, Simulatio
         f"image_force: {str(image_force).lower()}}}"
     )
     limit = sf.EPS0 * DV
-    before, charge = 0.0, np.zeros(0)
-    for k in range(offered):
+    before, charge, k = 0.0, np.zeros(0), 0
+    while k < offered:
         m = moment(charge, layer[:, 1], width)
-        x_feed = ((k * golden) % 1.0 - 0.5) * width
-        kin = np.vstack([layer, [x_feed, H - R - 1e-9, 0.0, 0.0, 0.0]])
+        batch = 4 if m < 0.45 * limit else 2 if m < 0.6 * limit else 1
+        x_feed = ((k * golden) % 1.0 - 0.5 + np.arange(batch) / batch) * width
+        x_feed -= width * np.floor(x_feed / width + 0.5)
+        fed = np.zeros((batch, 5))
+        fed[:, 0], fed[:, 1] = x_feed, H - R - 1e-9
+        kin = np.vstack([layer, fed])
         sim = Simulation(TONER, overrides=_listed(width, kin, sc))
         sim.set_state(vx=kin[:, 2], vy=kin[:, 3], omega=kin[:, 4])
         y_prev = H
@@ -227,12 +233,13 @@ def _feed(image_force: bool, offered: int) -> tuple[float, float, int, Simulatio
             landed = on_opc(fates(sim).fate)
             if landed.all() and np.abs(k_now[:, 2:4]).max() < 1e-3:
                 break  # landed, and the layer is at rest again
-            if not landed[-1] and abs(k_now[-1, 1] - y_prev) < 1e-8:
+            if batch == 1 and not landed[-1] and abs(k_now[-1, 1] - y_prev) < 1e-8:
                 return m / limit, before / limit, k, sim  # it stays (on the roll or held)
             y_prev = k_now[-1, 1]
         else:
-            raise AssertionError(f"toner {k} neither stopped nor developed in 8 ms")
+            raise AssertionError(f"toner {k}-{k + batch - 1} neither stopped nor developed")
         layer, before, charge = sim.kinematics(), m, sim.model.charge
+        k += batch
     raise AssertionError(f"all {offered} offered toner developed")
 
 
@@ -261,9 +268,10 @@ def _listed(width: float, kin: np.ndarray, *extra: str) -> list[str]:
 @pytest.mark.parametrize("image_force", [False, True])
 def test_supply_fed_to_the_roll_develops_to_the_space_charge_limit(image_force):
     """A supply of 3 x N_lim toner (N_lim: a hexagonal layer at M = eps0 dV, 36 in the 50 um
-    box) offered one at a time, at rest at the roll (4 um, 5.9 fC, dV = 1200 V, space charge
-    on): each one that leaves crosses the gap and lands on the developed layer; development
-    stops at the first toner that does not (it stays at the roll or is held in the gap).
+    box) offered at rest at the roll (4 um, 5.9 fC, dV = 1200 V, space charge on), one at a
+    time from 0.6 eps0 dV on (in small batches before, _feed): each one that leaves crosses the
+    gap and lands on the developed layer; development stops at the first toner that does not
+    (it stays at the roll or is held in the gap).
     Reference (sheet formula and strip_field series): the gap field above the layer is
     (eps0 dV - M) / (eps0 h); a lone toner crossing it is held towards the roll by its own
     periodic row (copies every P) and their images, and by its own image if image_force is on:
