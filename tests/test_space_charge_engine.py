@@ -296,3 +296,30 @@ def test_resume_between_refreshes_is_bit_identical(tmp_path, mode):
     resumed.advance(7)
     assert np.array_equal(straight.kinematics(), resumed.kinematics())
     assert np.abs(straight.kinematics()[:, 2:4]).max() > 0
+
+
+def test_format_3_checkpoint_resumes_with_a_fresh_field(tmp_path):
+    """A checkpoint in the previous format (3: ten flags, no fcache), taken at step 7 of a
+    refresh_every: 3 run, resumes with its field marked stale: the first step evaluates it
+    (to the bit the field an every-step run evaluates from the same state), where the kept
+    field of a format-3 file, which has none, would be zero. Reference: that run."""
+    import json
+
+    first = _kept(3)
+    first.advance(7)
+    path = checkpoint.save(first, tmp_path / "ck.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k != "state__fcache"}
+    meta = json.loads(bytes(arrays["meta"]).decode())
+    meta["format"] = 3
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    arrays["state__flags"] = arrays["state__flags"][:10]
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    resumed = checkpoint.restore(old, scene=None)
+    every = _kept(1)
+    every.load_state(resumed.save_state())
+    resumed.advance(1)
+    every.advance(1)
+    assert np.abs(_field(resumed)).max() > 0
+    assert np.array_equal(_field(resumed), _field(every))
