@@ -73,12 +73,12 @@ class Engine:
         has_walls = s.has_walls
         n_col = c.n_columns
         n_slots = c.n_slots
-        # one contact's geometry and identity: increments du_n, du_s, d theta over the step
-        # (m, m, rad) and the rates they come from (vn, vs in m/s, wr in rad/s: the dashpots
-        # use the rates, du / dt without a division); row: offset of its material pair in tab
+        # one contact's geometry and identity: the relative rates du_n / dt, du_s / dt (m/s,
+        # Eqs. 6-7) and d theta / dt (rad/s); the sub-models take the increments as rate * dt
+        # and the dashpots the rates themselves; row: offset of its material pair in tab
         Geom = ti.types.struct(
-            delta=real, dun=real, dus=real, dth=real, vn=real, vs=real, wr=real, r_star=real,
-            m_star=real, dt=real, kind=ti.i32, row=ti.i32, i=ti.i32, j=ti.i32,
+            delta=real, vn=real, vs=real, wr=real, r_star=real, m_star=real, dt=real,
+            kind=ti.i32, row=ti.i32, i=ti.i32, j=ti.i32,
         )  # fmt: skip
         Data = type("Data", (), {"real": real})
 
@@ -135,9 +135,9 @@ class Engine:
                         vs = dv.dot(t) + ri * wi + rj * wj  # du_s / dt, Eq. 7
                     mj = pj[1]
                     g = Geom(
-                        delta=delta, dun=vn * dt, dus=vs * dt, dth=(wi - wj) * dt, vn=vn, vs=vs,
-                        wr=wi - wj, r_star=ri * rj / (ri + rj), m_star=mi * mj / (mi + mj), dt=dt,
-                        kind=0, row=(mat_i * nm + d.mat[j]) * n_col, i=i, j=j,
+                        delta=delta, vn=vn, vs=vs, wr=wi - wj, r_star=ri * rj / (ri + rj),
+                        m_star=mi * mj / (mi + mj), dt=dt, kind=0,
+                        row=(mat_i * nm + d.mat[j]) * n_col, i=i, j=j,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.nbh[slot], g)
                     d.nbh[slot] = h
@@ -212,8 +212,7 @@ class Engine:
                             xa = part.absolute(d, i, xi)
                             d.first[i, info[2]] = ti.Vector([time, xa[0]])
                     g = Geom(
-                        delta=delta, dun=vn * dt, dus=vs * dt, dth=wi * dt, vn=vn, vs=vs, wr=wi,
-                        r_star=ri, m_star=pi[1], dt=dt, kind=1,
+                        delta=delta, vn=vn, vs=vs, wr=wi, r_star=ri, m_star=pi[1], dt=dt, kind=1,
                         row=((nm + d.mat[i]) * nm + info[1]) * n_col, i=i, j=-1,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.wlh[slot], g)

@@ -56,8 +56,9 @@ class HertzNormal(SubModel):
     @ti.func
     def increment(self, d: ti.template(), g, e_n):
         """Eq. 8: e_n + K_n(delta - du_n / 2) du_n (mid-step stiffness)."""
-        k_mid = self.stiffness(d, g, ti.max(g.delta - 0.5 * g.dun, 0.0))
-        return e_n + k_mid * g.dun
+        dun = g.vn * g.dt  # du_n, Eq. 6
+        k_mid = self.stiffness(d, g, ti.max(g.delta - 0.5 * dun, 0.0))
+        return e_n + k_mid * dun
 
 
 @ti.data_oriented
@@ -88,4 +89,4 @@ class LinearNormal(SubModel):
     @ti.func
     def increment(self, d: ti.template(), g, e_n):
         """Eq. 8: e_n + K_n du_n."""
-        return e_n + d.prm[ti.static(self.L.p_k_linear)] * g.dun
+        return e_n + d.prm[ti.static(self.L.p_k_linear)] * (g.vn * g.dt)

@@ -46,7 +46,7 @@ class ElasticPlasticRolling(SubModel):
         """Returns the history with the new m_r and the torque on the first body, N m."""
         mu_r = d.tab[g.row + ti.static(self.L.c_mu_r)]
         k_r = 2.25 * mu_r * mu_r * g.r_star * g.r_star * kn
-        m_r = h[ti.static(self.L.h_m_r)] - k_r * g.dth
+        m_r = h[ti.static(self.L.h_m_r)] - k_r * (g.wr * g.dt)
         cap = mu_r * g.r_star * e_n
         torque = 0.0 * m_r
         if ti.abs(m_r) >= cap:
