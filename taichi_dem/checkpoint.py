@@ -108,6 +108,8 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
 
 def load_into(sim: Any, meta: dict[str, Any], state: dict[str, np.ndarray]) -> None:
     """Put a checkpoint's State (from :func:`read`) into a Simulation of its scene."""
+    if "fcache" not in state:  # before format 4: read() marked the field stale
+        state = {**state, "fcache": np.zeros_like(sim.st.fcache.to_numpy())}
     sim.load_state(
         {
             "arrays": state,

@@ -121,8 +121,6 @@ class State:
     def from_host(self, data: dict[str, np.ndarray]) -> None:
         """Overwrite every array from numpy copies of the same shapes (see :meth:`to_host`)."""
         for k in STATE_ARRAYS:
-            if k == "fcache" and k not in data:
-                continue  # an older checkpoint: its flags mark the field cache stale
             a = self.arrays[k]
             src = np.ascontiguousarray(data[k])
             if tuple(src.shape) != tuple(a.to_numpy().shape):
