@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,14 +26,24 @@ H, DEPTH, R, DV = 200e-6, 8e-6, 4e-6, 1200.0
 Q = float(sf.toner_charge_C(R, 1100.0, 0.02))  # 5.9 fC
 
 
-def uniform_bias(width: float, particles: str, *extra: str) -> list[str]:
-    """Toner scene overrides: V_ch = 0, a constant roll voltage DV, a periodic box of the
-    given width (one field period), drag and space charge (depth DEPTH) on."""
+SPACE_CHARGE = f"{{depth: {DEPTH}}}"
+
+
+def uniform_bias(
+    width: float,
+    particles: str,
+    *extra: str,
+    dv: float = DV,
+    space_charge: str | None = SPACE_CHARGE,
+) -> list[str]:
+    """Toner scene overrides: V_ch = 0, a constant roll voltage dv, a periodic box of the
+    given width (one field period), drag on, and forces.space_charge as given (None: off)."""
+    sc = () if space_charge is None else (f"forces.space_charge={space_charge}",)
     return [
         particles,
         "forces.electrostatic.v_charge=0.0",
-        f"forces.electrostatic.v_high={DV}",
-        f"forces.electrostatic.v_low={DV}",
+        f"forces.electrostatic.v_high={dv}",
+        f"forces.electrostatic.v_low={dv}",
         f"forces.electrostatic.half_period={width / 2}",
         f"forces.electrostatic.image_half_width={width / 8}",
         "forces.electrostatic.periods=null",
@@ -40,9 +51,15 @@ def uniform_bias(width: float, particles: str, *extra: str) -> list[str]:
         f"domain.xmin={-width / 2}",
         f"domain.xmax={width / 2}",
         "forces.drag={air_viscosity: 1.81e-5}",
-        f"forces.space_charge={{depth: {DEPTH}}}",
+        *sc,
         *extra,
     ]
+
+
+def toner_at(xy: Any) -> str:
+    """Override: 4 um toner (Q/M 0.02 C/kg) at the given (x, y) points [m]."""
+    items = ", ".join(f"{{x: {float(x)!r}, y: {float(y)!r}, radius: {R}}}" for x, y in xy)
+    return f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]"
 
 
 def on_opc(fate: np.ndarray) -> np.ndarray:
@@ -80,13 +97,11 @@ def test_layer_at_the_limit_screens_the_bias(fraction):
         x = (col + 0.5 + 0.5 * (row % 2)) * width / per_row - width / 2
         pts.append((x, y))
         total += step
-    items = ", ".join(f"{{x: {x!r}, y: {y!r}, radius: {R}}}" for x, y in pts)
-    items += f", {{x: 0.0, y: {H / 2}, radius: {R}}}"
     sim = Simulation(
         TONER,
         overrides=uniform_bias(
             width,
-            f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
+            toner_at([*pts, (0.0, H / 2)]),
             "simulation.seed=null",
             "materials.toner.youngs_modulus=1.0e+8",
             "contact.max_overlap_ratio=0.05",
@@ -125,10 +140,9 @@ def test_development_stops_with_space_charge_and_not_without():
     limit = sf.EPS0 * DV
     counts = {}
     for on in (True, False):
-        over = uniform_bias(width, supply)
-        if not on:
-            over = over[:-1]
-        sim = Simulation(TONER, overrides=over)
+        sim = Simulation(
+            TONER, overrides=uniform_bias(width, supply, space_charge=SPACE_CHARGE if on else None)
+        )
         sim.advance(45000 if on else 40000)
         before = on_opc(fates(sim).fate).sum()
         if on:
@@ -170,12 +184,11 @@ def test_detachment_field_at_realistic_adhesion(fraction):
     v = fraction * v_threshold
     over = uniform_bias(
         100e-6,
-        "particles=[{kind: list, material: toner, charge_to_mass: 0.02, items: "
-        f"[{{x: 0.0, y: {H - R + 2e-12}, radius: {R}}}]}}]",
+        toner_at([(0.0, H - R + 2e-12)]),
         "simulation.seed=null",
         f"contact.adhesion={{work_of_adhesion: {W_REAL}}}",
+        dv=v,
     )
-    over = [o.replace(f"={DV}", f"={v}") if "forces.electrostatic.v_" in o else o for o in over]
     sim = Simulation(TONER, overrides=over)
     sim.advance(2000)
     y = sim.kinematics()[0, 1]
@@ -210,10 +223,7 @@ def _feed(image_force: bool, offered: int) -> tuple[float, float, int, Simulatio
     width = FEED_BOX
     golden = (math.sqrt(5.0) - 1.0) / 2.0
     layer = np.zeros((0, 5))  # x, y, vx, vy, omega of the developed toner
-    sc = (
-        f"forces.space_charge={{depth: {DEPTH}, cutoff: 1.5e-5, "
-        f"image_force: {str(image_force).lower()}}}"
-    )
+    sc = f"{{depth: {DEPTH}, cutoff: 1.5e-5, image_force: {str(image_force).lower()}}}"
     limit = sf.EPS0 * DV
     before, charge, k = 0.0, np.zeros(0), 0
     while k < offered:
@@ -253,16 +263,11 @@ def hold_field(y: np.ndarray, image_force: bool, width: float) -> np.ndarray:
     return e if image_force else e - sf.self_image_field_y(y, lam, H)
 
 
-def _listed(width: float, kin: np.ndarray, *extra: str) -> list[str]:
-    """uniform_bias overrides for 4 um toner at the positions kin[:, :2], without space
-    charge unless extra gives it."""
-    items = ", ".join(f"{{x: {float(x)!r}, y: {float(y)!r}, radius: {R}}}" for x, y in kin[:, :2])
-    over = uniform_bias(
-        width,
-        f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
-        "simulation.seed=null",
+def _listed(width: float, kin: np.ndarray, space_charge: str | None = None) -> list[str]:
+    """uniform_bias overrides for 4 um toner at the positions kin[:, :2]."""
+    return uniform_bias(
+        width, toner_at(kin[:, :2]), "simulation.seed=null", space_charge=space_charge
     )
-    return [o for o in over if not o.startswith("forces.space_charge=")] + list(extra)
 
 
 @pytest.mark.parametrize("image_force", [False, True])
