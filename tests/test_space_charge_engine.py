@@ -143,15 +143,21 @@ def rows(count: int = 60) -> str:
     )
 
 
+def _kept(k: int, mode: str = "fused") -> Simulation:
+    """The 90-toner rows scene with the field evaluated every k steps."""
+    over = [rows(), "forces.electrostatic.periods=null", "simulation.steps=400",
+            f"forces.space_charge={{depth: {DEPTH}, refresh_every: {k}}}", DRAG,
+            f"simulation.mode={mode}"]  # fmt: skip
+    return Simulation(TONER, overrides=over)
+
+
 def test_fused_and_parallel_layouts_agree_to_the_bit():
     """The toner scene with 90 toner on both plates and space charge on: 400 steps of the
     fused layout (one thread, serial stages) and of the parallel layout (parallel tasks,
     coloured near pairs) give the same positions to the bit. Reference: the fused run."""
-    over = [rows(), "forces.electrostatic.periods=null", "simulation.steps=400",
-            f"forces.space_charge={{depth: {DEPTH}}}", DRAG]  # fmt: skip
     runs = []
     for mode in ("fused", "parallel"):
-        sim = Simulation(TONER, overrides=[*over, f"simulation.mode={mode}"])
+        sim = _kept(1, mode)
         sim.advance(400)
         runs.append(sim.kinematics())
     assert np.array_equal(runs[0], runs[1])
@@ -227,14 +233,6 @@ def test_scene_checks(over, match):
     """Bad forces.space_charge sections are refused with one line naming the key."""
     with pytest.raises(SceneError, match=match):
         load_scene(TONER, over)
-
-
-def _kept(k: int, mode: str = "fused") -> Simulation:
-    """The 90-toner rows scene with the field evaluated every k steps."""
-    over = [rows(), "forces.electrostatic.periods=null", "simulation.steps=400",
-            f"forces.space_charge={{depth: {DEPTH}, refresh_every: {k}}}", DRAG,
-            f"simulation.mode={mode}"]  # fmt: skip
-    return Simulation(TONER, overrides=over)
 
 
 def _field(sim: Simulation) -> np.ndarray:
