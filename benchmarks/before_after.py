@@ -3,6 +3,7 @@ Simulation of the same structure, and stepping speed of the packing scene and a 
 
     python benchmarks/before_after.py --baseline ../wt-baseline          # an older checkout
     python benchmarks/before_after.py --baseline ../wt-baseline --bed 100000 --repeats 3
+    python benchmarks/before_after.py --baseline ../wt-baseline --ieee   # + a third column
 
 Each tree runs in its own process (``PYTHONPATH=<tree>``, this script with ``--worker``), one
 repeat per process, the trees interleaved (before, after, before, ...) so that both see the
@@ -19,6 +20,12 @@ same load of the machine, in the same invocation, with the same workloads:
   Hertz, friction, rotation, gravity) of ``--bed`` particles in float64, fused (1 thread) and
   parallel (all threads): ``--warmup`` steps, then ``--steps`` timed, median of ``--repeats``
   with min-max; contacts per particle (pairs and wall contacts / N) at the end.
+
+``--ieee`` adds a column: the older tree once more with Taichi's ``fast_math`` off (``ti.init``
+wrapped in the worker, the tree unchanged). An engine that bakes dt and the material constants
+into its kernels gains from fast math (it folds and reassociates around those constants); this
+one reads them at run time and runs IEEE arithmetic, so the column separates that part of a
+difference from the rest.
 
 Timing is wall clock on a shared machine: compare within one run (10-20 % noise).
 """
@@ -39,7 +46,22 @@ HERE = Path(__file__).resolve()
 ROOT = HERE.parent.parent
 
 
+def _force_ieee() -> None:
+    """Make every ti.init of this process run with fast_math off (the --ieee column)."""
+    import taichi as ti
+
+    init = ti.init
+
+    def ieee_init(*a, **k):  # type: ignore[no-untyped-def]
+        k["fast_math"] = False
+        return init(*a, **k)
+
+    ti.init = ieee_init
+
+
 def _worker(args: argparse.Namespace) -> dict:
+    if os.environ.get("TDEM_BENCH_IEEE") == "1":
+        _force_ieee()
     from taichi_dem import Simulation
     from taichi_dem.beds import bed_particles, bed_scene
 
@@ -92,8 +114,10 @@ def _worker(args: argparse.Namespace) -> dict:
     return out
 
 
-def _run_tree(tree: Path, args: argparse.Namespace, quick_only: bool = False) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree))
+def _run_tree(
+    tree: Path, args: argparse.Namespace, quick_only: bool = False, ieee: bool = False
+) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(tree), TDEM_BENCH_IEEE="1" if ieee else "0")
     cmd = [sys.executable, str(HERE), "--worker", "--repeats", "1"]
     cmd += ["--bed", str(args.bed), "--warmup", str(args.warmup), "--steps", str(args.steps)]
     if quick_only:
@@ -116,6 +140,9 @@ def main() -> None:
     ap.add_argument("--bed", type=int, default=100_000, help="bed particles (0: no bed rows)")
     ap.add_argument("--warmup", type=int, default=200)
     ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument(
+        "--ieee", action="store_true", help="add the baseline with fast_math off as a column"
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--quick-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -124,39 +151,48 @@ def main() -> None:
         return
     if args.baseline is None or not (args.baseline / "taichi_dem").is_dir():
         raise SystemExit(f"--baseline: {args.baseline} is not a taichi_dem checkout")
-    trees = {"before": args.baseline.resolve(), "after": ROOT}
-    for tree in trees.values():
-        _run_tree(tree, args, quick_only=True)  # warms Taichi's offline cache for this tree
-    # repeats interleaved (before, after, before, ...): both trees see the same machine load
+    # name -> (tree, fast math forced off)
+    trees = {"before": (args.baseline.resolve(), False)}
+    if args.ieee:
+        trees["before, IEEE"] = (args.baseline.resolve(), True)
+    trees["after"] = (ROOT, False)
+    for tree, ieee in trees.values():
+        _run_tree(tree, args, quick_only=True, ieee=ieee)  # warms Taichi's offline cache
+    # repeats interleaved (before, after, before, ...): all trees see the same machine load
     res: dict = {}
     for rep in range(args.repeats):
-        for name, tree in trees.items():
-            one = _run_tree(tree, args)
+        for name, (tree, ieee) in trees.items():
+            one = _run_tree(tree, args, ieee=ieee)
             if rep == 0:
                 res[name] = one
                 continue
             for key, row in one.items():
                 if "rates" in row:
                     res[name][key]["rates"] += row["rates"]
-    print(f"# engine before ({trees['before']}) and after ({trees['after']})\n")
-    print("| | before | after |\n|---|---|---|")
+    names = list(trees)
+    print(f"# engine before ({trees['before'][0]}) and after ({trees['after'][0]})\n")
+    print("| | " + " | ".join(names) + " |")
+    print("|---" * (len(names) + 1) + "|")
     for key in ("first", "second"):
         for part in ("setup_s", "compile_s"):
-            b, a = res["before"][key][part], res["after"][key][part]
-            print(f"| {key} Simulation {part[:-2]} s | {b:.2f} | {a:.2f} |")
+            cells = " | ".join(f"{res[nm][key][part]:.2f}" for nm in names)
+            print(f"| {key} Simulation {part[:-2]} s | {cells} |")
     rows = [("packing", "packing scene, fused, 1 thread")]
     if args.bed:
         rows += [("bed_fused", f"bed {args.bed:,}, fused, 1 thread")]
         rows += [("bed_parallel", f"bed {args.bed:,}, parallel, all threads")]
     for key, label in rows:
-        b, a = res["before"][key], res["after"][key]
-        ratio = statistics.median(a["rates"]) / statistics.median(b["rates"])
+        base = statistics.median(res["before"][key]["rates"])
+        cells = []
+        for nm in names:
+            rates = res[nm][key]["rates"]
+            ratio = "" if nm == "before" else f" (x{statistics.median(rates) / base:.2f})"
+            cells.append(_cell(rates) + ratio)
         extra = ""
-        if "contacts_per_particle" in a:
-            cb, ca = b["contacts_per_particle"], a["contacts_per_particle"]
-            extra = f" (contacts/particle {cb:.2f} / {ca:.2f})"
-        print(f"| {label}: M particle-steps/s{extra} | {_cell(b['rates'])} | "
-              f"{_cell(a['rates'])} (x{ratio:.2f}) |")  # fmt: skip
+        if "contacts_per_particle" in res["after"][key]:
+            cpp = " / ".join(f"{res[nm][key]['contacts_per_particle']:.2f}" for nm in names)
+            extra = f" (contacts/particle {cpp})"
+        print(f"| {label}: M particle-steps/s{extra} | " + " | ".join(cells) + " |")
     print(f"\nmedian of {args.repeats} (min-max); bed: {args.warmup} steps, then {args.steps} "
           "timed per repeat")  # fmt: skip
 
