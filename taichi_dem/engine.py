@@ -28,7 +28,7 @@ import taichi as ti
 from . import walls as W
 from .model import Model, Structure, components
 from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD
-from .runtime import current_arch, generation
+from .runtime import cpu_threads, current_arch, generation
 from .state import Scratch, State
 
 # Kernels pass their array arguments to the component funcs as one bundle object, built by a
@@ -37,8 +37,10 @@ warnings.filterwarnings(
     "ignore", message=r".*Calling non-taichi function.*", category=SyntaxWarning
 )
 
-#: particles per parallel iteration of the parallel layout on CPUs (on GPUs: one)
-CPU_BLOCK = 512
+#: Taichi's CPU range-for gives each of its T threads one contiguous chunk of at least this
+#: many iterations (the make_cpu_multithreaded_range_for pass; loop_config(block_dim) does not
+#: change it): a loop over fewer than CPU_CHUNK x T items leaves threads idle
+CPU_CHUNK = 512
 
 ARGS = (
     "kin", "org", "acc", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
@@ -95,7 +97,19 @@ class Engine:
             return e
 
         n_prm, n_iprm = c.layout.n_params, c.layout.n_iparams
-        BLOCK = CPU_BLOCK if current_arch() in ("x64", "arm64") else 1
+        cpu = current_arch() in ("x64", "arm64")
+        # CPU loops run over SLOTS slots, each a contiguous share of the work items (tiles of a
+        # colour, particles), so that every thread gets an equal share however few the items;
+        # a slot's serial inner loop keeps array pointers and parameters in registers. GPUs:
+        # one work item per iteration.
+        SLOTS = CPU_CHUNK * cpu_threads() if cpu else 0
+
+        @ti.func
+        def share(slot, count):
+            """[lo, hi): the work items 0..count-1 of one slot (contiguous, balanced)."""
+            lo = ti.cast(ti.cast(slot, ti.i64) * count // SLOTS, ti.i32)
+            hi = ti.cast(ti.cast(slot + 1, ti.i64) * count // SLOTS, ti.i32)
+            return lo, hi
 
         @ti.func
         def ok(d: ti.template()):
@@ -314,16 +328,31 @@ class Engine:
             prepare(d, step)
             # four colours one after the other, every tile of a colour in parallel
             for c in ti.static(range(4)):
-                for m in range(part.colour_count(d, c)):
+                if ti.static(cpu):
+                    for slot in range(SLOTS):
+                        lo, hi = share(slot, part.colour_count(d, c))
+                        if lo < hi:
+                            pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
+                            il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
+                            for m in range(lo, hi):
+                                part.pair_tile(with_params(d, pl, il), c, m, pair_pass)
+                else:
+                    for m in range(part.colour_count(d, c)):
+                        pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
+                        il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
+                        part.pair_tile(with_params(d, pl, il), c, m, pair_pass)
+            if ti.static(cpu):
+                for slot in range(SLOTS):
+                    lo, hi = share(slot, d.iprm[ti.static(L.i_n)])
+                    if lo < hi:
+                        pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
+                        il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
+                        for i in range(lo, hi):
+                            integrate(with_params(d, pl, il), i, step, s)
+            else:
+                for i in range(d.iprm[ti.static(L.i_n)]):
                     pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
                     il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
-                    part.pair_tile(with_params(d, pl, il), c, m, pair_pass)
-            # blocks of BLOCK particles per parallel iteration: the serial inner loop keeps
-            # array pointers and parameters in registers (a call per particle would not)
-            for b in range((d.iprm[ti.static(L.i_n)] + BLOCK - 1) // BLOCK):
-                pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
-                il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
-                for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, il[ti.static(L.i_n)])):
                     integrate(with_params(d, pl, il), i, step, s)
             status = 0
             if ok(d):

@@ -22,7 +22,7 @@ tiles of a colour run in parallel without atomics, in a fixed order (determinist
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import taichi as ti
@@ -108,6 +108,26 @@ def grid_layout(
         if nx * ny <= limit:
             return Grid(nx, ny, cell_x, xlo, ylo, width if periodic else 0.0, tile_x)
         cell *= 1.5
+
+
+#: strips per colour below which the CPU parallel layout keeps TILE x TILE tiles
+MIN_STRIPS = 8
+
+
+def strips(grid: Grid) -> Grid:
+    """The grid with full-width tiles (strips of TILE cell rows, two colours) for the parallel
+    layout on CPUs, when each colour has at least MIN_STRIPS strips (the rule does not depend
+    on the thread count, so neither do the results).
+
+    One colour pass then walks half the grid's rows in row order instead of a quarter of the
+    tiles scattered over all of it: particles numbered row by row (generated beds) are visited
+    in nearly sequential memory, and the four passes do not each stream every particle's data
+    through the cache. A strip wraps around a periodic x by itself and is walked by one thread,
+    so it stays race-free.
+    """
+    if -(-grid.ny // TILE) // 2 < MIN_STRIPS:
+        return grid
+    return replace(grid, tile_x=grid.nx)
 
 
 @ti.data_oriented

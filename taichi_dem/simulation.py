@@ -152,6 +152,8 @@ class Simulation:
         rmax = float(self.particles.radius.max())
         skin = scene.contact.skin * rmax
         grid = P.grid_layout(self.box, 2.0 * rmax + skin, scene.domain.periodic_x, n)
+        if arch == "cpu" and self.mode == "parallel":
+            grid = P.strips(grid)
         self.model = Model.build(comps, scene, self.particles, self.walls, grid, skin)
         dt_lim, what = stability_limit(self.model)
         self.limit = StabilityLimit(dt_lim, what)
