@@ -14,9 +14,11 @@ of the same :class:`~taichi_dem.model.Structure` compiles nothing. Two layouts r
 ``@ti.func`` pieces: ``fused`` loops over many steps inside one launch on one thread (small
 scenes, where a launch costs more than a step), ``parallel`` launches one kernel per step whose
 loops run on all threads (large scenes, GPUs); it computes pair forces tile by tile in four
-colours (tiles of one colour never share a partner), so it needs no atomics and sums every
-force in a fixed order: both layouts are deterministic (bit-identical reruns and restarts);
-they differ from each other only in the order of the sums (round-off).
+colours (tiles of one colour never share a partner; on CPUs full-width strips in two colours
+when there are enough of them, see :func:`taichi_dem.partition.strips`), so it needs no
+atomics and sums every force in a fixed order: both layouts are deterministic (bit-identical
+reruns and restarts, whatever the thread count); they differ from each other only in the order
+of the sums (round-off).
 """
 
 import functools

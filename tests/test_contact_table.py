@@ -211,3 +211,34 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
     np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(cp["i"], cf["i"])
     np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
+
+
+def test_parallel_strips_are_deterministic_and_match_fused():
+    """A bed tall enough for the CPU parallel layout's full-width strips (two colours, at least
+    8 strips each, partition.strips) runs deterministically and follows the fused layout to
+    round-off. The strips of a colour are shared out among all threads (engine SLOTS), so on a
+    multi-core machine they run concurrently: a strip that wrote a partner of another strip of
+    its colour would show as a rerun that differs.
+
+    Reference: the parallel layout's own rerun (bitwise), the fused layout (round-off, 1e-9
+    relative after 400 steps with rebuilds)."""
+    from taichi_dem.beds import bed_particles, bed_scene
+
+    runs = []
+    for mode in ("fused", "parallel", "parallel"):
+        p, width = bed_particles(12_000, seed=2, small_fraction=0.3)
+        s = bed_scene(width, "float64")
+        s["simulation"]["mode"] = mode
+        sim = Simulation(s, particles=p)
+        grid = sim.model.grid
+        assert (grid.tile_x == grid.nx) == (mode == "parallel")
+        sim.advance(400)
+        runs.append((sim.kinematics(), sim.contacts(), sim.rebuilds))
+    (kf, cf, rf), (kp, cp, rp), (kq, cq, rq) = runs
+    assert rp == rq >= 1
+    assert np.array_equal(kp, kq)
+    for k in ("i", "en", "es"):
+        assert np.array_equal(cp[k], cq[k])
+    assert cf["i"].size > 5000
+    np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
