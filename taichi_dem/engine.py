@@ -103,14 +103,24 @@ class Engine:
         # CPU loops run over SLOTS slots, each a contiguous share of the work items (tiles of a
         # colour, particles), so that every thread gets an equal share however few the items;
         # a slot's serial inner loop keeps array pointers and parameters in registers. GPUs:
-        # one work item per iteration.
+        # one work item per slot.
         SLOTS = CPU_CHUNK * cpu_threads() if cpu else 0
+
+        @ti.func
+        def n_slots_of(count):
+            """Parallel iterations over count work items: SLOTS on CPUs, count on GPUs."""
+            n = count
+            if ti.static(cpu):
+                n = SLOTS
+            return n
 
         @ti.func
         def share(slot, count):
             """[lo, hi): the work items 0..count-1 of one slot (contiguous, balanced)."""
-            lo = ti.cast(ti.cast(slot, ti.i64) * count // SLOTS, ti.i32)
-            hi = ti.cast(ti.cast(slot + 1, ti.i64) * count // SLOTS, ti.i32)
+            lo, hi = slot, slot + 1
+            if ti.static(cpu):
+                lo = ti.cast(ti.cast(slot, ti.i64) * count // SLOTS, ti.i32)
+                hi = ti.cast(ti.cast(slot + 1, ti.i64) * count // SLOTS, ti.i32)
             return lo, hi
 
         @ti.func
@@ -330,32 +340,20 @@ class Engine:
             prepare(d, step)
             # four colours one after the other, every tile of a colour in parallel
             for c in ti.static(range(4)):
-                if ti.static(cpu):
-                    for slot in range(SLOTS):
-                        lo, hi = share(slot, part.colour_count(d, c))
-                        if lo < hi:
-                            pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
-                            il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
-                            for m in range(lo, hi):
-                                part.pair_tile(with_params(d, pl, il), c, m, pair_pass)
-                else:
-                    for m in range(part.colour_count(d, c)):
-                        pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
-                        il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
-                        part.pair_tile(with_params(d, pl, il), c, m, pair_pass)
-            if ti.static(cpu):
-                for slot in range(SLOTS):
-                    lo, hi = share(slot, d.iprm[ti.static(L.i_n)])
+                for slot in range(n_slots_of(part.colour_count(d, c))):
+                    lo, hi = share(slot, part.colour_count(d, c))
                     if lo < hi:
                         pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
                         il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
-                        for i in range(lo, hi):
-                            integrate(with_params(d, pl, il), i, step, s)
-            else:
-                for i in range(d.iprm[ti.static(L.i_n)]):
+                        for m in range(lo, hi):
+                            part.pair_tile(with_params(d, pl, il), c, m, pair_pass)
+            for slot in range(n_slots_of(d.iprm[ti.static(L.i_n)])):
+                lo, hi = share(slot, d.iprm[ti.static(L.i_n)])
+                if lo < hi:
                     pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
                     il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
-                    integrate(with_params(d, pl, il), i, step, s)
+                    for i in range(lo, hi):
+                        integrate(with_params(d, pl, il), i, step, s)
             status = 0
             if ok(d):
                 status = 1
