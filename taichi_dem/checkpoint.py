@@ -26,9 +26,9 @@ from . import partition as P
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays
 
-FORMAT = 4  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags
+FORMAT = 5  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13
 #: formats read: 2 (absolute positions, org taken as 0), 3 (its field cache taken as stale), 4
-READABLE = (2, 3, 4)
+READABLE = (2, 3, 4, 5)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 
 
@@ -99,6 +99,11 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
         flags = np.zeros(P.N_FLAGS, np.int32)
         flags[: len(state["flags"])] = state["flags"]
         flags[P.F_FIELD_STALE] = 1
+        state["flags"] = flags
+    if "flags" in state and len(state["flags"]) < P.N_FLAGS:
+        # format 4: no F_STEP_STATUS slot (the host reads it only after a step writes it)
+        flags = np.zeros(P.N_FLAGS, np.int32)
+        flags[: len(state["flags"])] = state["flags"]
         state["flags"] = flags
     particles = ParticleArrays(
         **{f.name: parts[f.name] for f in dataclasses.fields(ParticleArrays)}

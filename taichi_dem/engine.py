@@ -29,7 +29,7 @@ import taichi as ti
 
 from . import walls as W
 from .model import Model, Structure, components
-from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD
+from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS
 from .runtime import cpu_threads, current_arch, generation
 from .state import Scratch, State
 
@@ -75,6 +75,7 @@ class Engine:
         L = c.ns
         rotation = s.contact.rotation
         has_walls = s.has_walls
+        s_colours = s.colours
         n_col = c.n_columns
         n_slots = c.n_slots
         # one contact's geometry and identity: the relative rates du_n / dt, du_s / dt (m/s,
@@ -335,11 +336,13 @@ class Engine:
 
         @ti.func
         def parallel_body(d: ti.template(), step, s):
-            """Pair contacts, gather and integration with parallel loops; returns the status:
-            1 done, +2 a rebuild is due before the next step, 0 a fault flag is raised."""
+            """Pair contacts, gather and integration with parallel loops; the status into
+            flags[F_STEP_STATUS]: 1 done, +2 a rebuild is due before the next step, 0 a fault
+            flag is raised (a flag, not a return value: the CPU launches it in a graph)."""
             prepare(d, step)
-            # four colours one after the other, every tile of a colour in parallel
-            for c in ti.static(range(4)):
+            # the colours one after the other (four, or two for strips: the others are empty),
+            # every tile of a colour in parallel
+            for c in ti.static(range(s_colours)):
                 for slot in range(n_slots_of(part.colour_count(d, c))):
                     lo, hi = share(slot, part.colour_count(d, c))
                     if lo < hi:
@@ -359,7 +362,7 @@ class Engine:
                 status = 1
                 if d.flags[F_REBUILD] != 0:
                     status = 3
-            return status
+            d.flags[F_STEP_STATUS] = status
 
         # the kernels: every array an argument, in the order of ARGS
         @ti.kernel
@@ -426,9 +429,9 @@ class Engine:
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
             prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
-        ) -> ti.i32:  # fmt: skip
+        ):  # fmt: skip
             """One step (after any due rebuild) with parallel loops; see parallel_body."""
-            return parallel_body(
+            parallel_body(
                 bundle(
                     kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
@@ -500,6 +503,15 @@ class Engine:
 
         self.run_fused = run_fused
         self.step_parallel = step_parallel
+        # On CPUs the parallel step runs as a one-kernel compute graph: its launch binds the
+        # 28 arrays in C++ (about 0.04 ms) instead of in Taichi's Python layer (about 0.2 ms),
+        # a per-step cost as large as the work of a few thousand particles. Elsewhere (GPUs,
+        # where launches are asynchronous) the kernel is launched directly.
+        self._graph: Any = None
+        if cpu and s.layout == "parallel":
+            g = ti.graph.GraphBuilder()
+            g.dispatch(step_parallel, *graph_args(step_parallel))
+            self._graph = g.compile()
         self.rebuild_parallel = rebuild_parallel
         self.cells_from_xref = cells_from_xref
         self.diagnostics_kernel = diagnostics
@@ -528,17 +540,36 @@ class Engine:
         done = 0
         flags = args[ARGS.index("flags")]
         rebuild = flags[F_REBUILD] != 0
+        bound = dict(zip(ARGS, args)) if self._graph is not None else None
         for s in range(nsteps):
             if rebuild:
                 self.rebuild_parallel(*args)
                 if flags[F_OVERFLOW] != 0:
                     break
-            status = int(self.step_parallel(int(step0 + s), s, *args))
+            if bound is not None:
+                bound["step"], bound["s"] = int(step0 + s), s
+                self._graph.run(bound)
+            else:
+                self.step_parallel(int(step0 + s), s, *args)
+            status = int(flags[F_STEP_STATUS])
             if status == 0:
                 break
             done += 1
             rebuild = status == 3
         return done
+
+
+def graph_args(kernel: Any) -> list[Any]:
+    """The symbolic arguments of a compute graph that dispatches kernel: one per parameter,
+    named and typed as in its signature (ndarrays by dtype and ndim, scalars by type)."""
+    out = []
+    for a in kernel._primal.arguments:  # Taichi 1.7: the kernel's parameters
+        t = a.annotation
+        if isinstance(t, ti.types.ndarray_type.NdarrayType):
+            out.append(ti.graph.Arg(ti.graph.ArgKind.NDARRAY, a.name, dtype=t.dtype, ndim=t.ndim))
+        else:
+            out.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, a.name, t))
+    return out
 
 
 @functools.lru_cache(maxsize=64)

@@ -52,9 +52,12 @@ class Structure:
     has_walls: bool
     contact: ContactSpec
     body_forces: tuple[tuple[str, str], ...]
+    #: colour passes of the parallel layout's pair loop: 4 (tiles) or 2 (full-width strips);
+    #: each pass is one parallel task, which costs about 0.1 ms to start on a CPU
+    colours: int = 4
 
     @classmethod
-    def of(cls, scene: SceneConfig, layout: str, n_walls: int) -> Structure:
+    def of(cls, scene: SceneConfig, layout: str, n_walls: int, colours: int = 4) -> Structure:
         return cls(
             precision=scene.simulation.precision,
             layout=layout,
@@ -63,6 +66,7 @@ class Structure:
             has_walls=n_walls > 0,
             contact=contact_spec(scene),
             body_forces=body_force_spec(scene),
+            colours=colours,
         )
 
 

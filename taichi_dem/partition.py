@@ -42,7 +42,8 @@ F_REBUILDS = 8  # rebuilds since the host last read the flags
 F_BLOWUP_COUNT = 9  # guard firings in this launch (the first one records)
 F_FIELD_STALE = 10  # 1: the cached prepare-stage fields are stale (set_state): evaluate now
 F_FIELD_GO = 11  # 1: the prepare stage evaluates in this step (refresh_every), 0: keeps cache
-N_FLAGS = 12
+F_STEP_STATUS = 12  # the parallel step's outcome: 1 done, 3 done and a rebuild due, 0 a fault
+N_FLAGS = 13
 
 OVERFLOW_KINDS = {1: "pair", 2: "wall"}
 
@@ -128,6 +129,12 @@ def strips(grid: Grid) -> Grid:
     if -(-grid.ny // TILE) // 2 < MIN_STRIPS:
         return grid
     return replace(grid, tile_x=grid.nx)
+
+
+def colours(grid: Grid) -> int:
+    """Colour passes the parallel pair loop needs on this grid: 2 for strips (tiles of the
+    full width: colour by % 2), else 4 ((bx % 2) * 2 + by % 2); see Partition.list_tiles."""
+    return 2 if grid.tile_x >= grid.nx else 4
 
 
 @ti.data_oriented

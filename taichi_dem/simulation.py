@@ -145,15 +145,16 @@ class Simulation:
             self.mode = "fused" if arch == "cpu" and n <= 200_000 else "parallel"
         else:
             self.mode = sim.mode
-        self.structure = Structure.of(scene, self.mode, self.walls.n)
-        comps = components(self.structure)
-        comps.contact.check(scene)
         self.box = scene_box(scene, self.particles, self.walls)
         rmax = float(self.particles.radius.max())
         skin = scene.contact.skin * rmax
         grid = P.grid_layout(self.box, 2.0 * rmax + skin, scene.domain.periodic_x, n)
         if arch == "cpu" and self.mode == "parallel":
             grid = P.strips(grid)
+        colours = P.colours(grid) if self.mode == "parallel" else 4  # fused: no colours
+        self.structure = Structure.of(scene, self.mode, self.walls.n, colours)
+        comps = components(self.structure)
+        comps.contact.check(scene)
         self.model = Model.build(comps, scene, self.particles, self.walls, grid, skin)
         dt_lim, what = stability_limit(self.model)
         self.limit = StabilityLimit(dt_lim, what)
