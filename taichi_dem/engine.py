@@ -512,6 +512,8 @@ class Engine:
             g = ti.graph.GraphBuilder()
             g.dispatch(step_parallel, *graph_args(step_parallel))
             self._graph = g.compile()
+        #: launch the parallel step through the graph (False: directly, as on GPUs)
+        self.use_graph = self._graph is not None
         self.rebuild_parallel = rebuild_parallel
         self.cells_from_xref = cells_from_xref
         self.diagnostics_kernel = diagnostics
@@ -540,7 +542,7 @@ class Engine:
         done = 0
         flags = args[ARGS.index("flags")]
         rebuild = flags[F_REBUILD] != 0
-        bound = dict(zip(ARGS, args)) if self._graph is not None else None
+        bound = dict(zip(ARGS, args)) if self.use_graph else None
         for s in range(nsteps):
             if rebuild:
                 self.rebuild_parallel(*args)

@@ -218,21 +218,29 @@ def test_parallel_strips_are_deterministic_and_match_fused():
     8 strips each, partition.strips) runs deterministically and follows the fused layout to
     round-off. The strips of a colour are shared out among all threads (engine SLOTS), so on a
     multi-core machine they run concurrently: a strip that wrote a partner of another strip of
-    its colour would show as a rerun that differs.
+    its colour would show as a rerun that differs. The first parallel run launches its steps
+    through the CPU's compute graph, the rerun directly (the GPU path), so the rerun also
+    checks that both launches run the same step.
 
     Reference: the parallel layout's own rerun (bitwise), the fused layout (round-off, 1e-9
     relative after 400 steps with rebuilds)."""
     from taichi_dem.beds import bed_particles, bed_scene
 
     runs = []
-    for mode in ("fused", "parallel", "parallel"):
+    for mode, graph in (("fused", False), ("parallel", True), ("parallel", False)):
         p, width = bed_particles(12_000, seed=2, small_fraction=0.3)
         s = bed_scene(width, "float64")
         s["simulation"]["mode"] = mode
         sim = Simulation(s, particles=p)
         grid = sim.model.grid
         assert (grid.tile_x == grid.nx) == (mode == "parallel")
-        sim.advance(400)
+        assert sim.structure.colours == (2 if mode == "parallel" else 4)
+        assert sim.engine.use_graph == (mode == "parallel")  # CPU: the parallel step has a graph
+        sim.engine.use_graph = graph
+        try:
+            sim.advance(400)
+        finally:
+            sim.engine.use_graph = sim.engine._graph is not None
         runs.append((sim.kinematics(), sim.contacts(), sim.rebuilds))
     (kf, cf, rf), (kp, cp, rp), (kq, cq, rq) = runs
     assert rp == rq >= 1
