@@ -11,7 +11,8 @@ second, space charge off (forces.space_charge.enabled: false: same scene, the fo
 compiled) and on with the field evaluated every K steps for each --refresh K (default 1 and 2;
 the scene file says 2), median of --repeats timed runs, the variants interleaved, after
 set-up, compilation (first step) and 200 warm-up steps, which are reported apart. Layout
-'fused' (one thread, what 'auto' picks on a CPU up to 2e5 particles) unless --mode parallel.
+'fused' (one thread, what 'auto' picks on a CPU below 4e4 particles or on one thread) unless
+--mode parallel.
 
 Scene (like a developed toner scene): gap h = 200 um, periodic box of a whole number of field
 periods 2L = 400 um, wide enough for N toner (radii uniform 2.5-4 um, Q/M = 20 uC/g,

@@ -13,6 +13,7 @@ simulation of that structure in the process.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -103,6 +104,22 @@ def precision_warnings(scene: SceneConfig, lattice_m: float, r_min: float) -> li
     ]
 
 
+#: particles from which the parallel layout on two or more CPU threads outruns one fused
+#: thread (benchmarks/bench.py beds and interleaved A/B on 2 cores, 2026-12-15: at 3e4 both
+#: 25-26 M particle-steps/s, at 5e4 30.0 against 25.4, at 1e5 21.0 against 14.9 settled)
+PARALLEL_FROM = 40_000
+
+
+def auto_layout(arch: str, n: int, threads: int | None) -> str:
+    """The layout of ``simulation.mode: auto``: GPUs need the parallel layout; on CPUs it pays
+    its per-step cost (a launch and a task per loop) only with several threads and enough
+    particles, and on one thread the fused layout is faster at every size."""
+    if arch != "cpu":
+        return "parallel"
+    n_threads = threads if threads is not None else (os.cpu_count() or 1)
+    return "parallel" if n_threads >= 2 and n >= PARALLEL_FROM else "fused"
+
+
 class Simulation:
     """A scene loaded into Taichi arrays, ready to step.
 
@@ -140,9 +157,7 @@ class Simulation:
         check_friction(scene, self.particles, self.walls)
         n = self.particles.n
         if sim.mode == "auto":
-            # one fused thread beats the parallel layout on small CPU scenes (benchmarks/);
-            # GPUs need the parallel layout
-            self.mode = "fused" if arch == "cpu" and n <= 200_000 else "parallel"
+            self.mode = auto_layout(arch, n, threads)
         else:
             self.mode = sim.mode
         self.box = scene_box(scene, self.particles, self.walls)

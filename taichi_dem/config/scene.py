@@ -50,7 +50,7 @@ class SimulationConfig:
         metadata=_meta(
             "kernel layout: 'fused' runs many steps per kernel launch on one thread (small "
             "scenes), 'parallel' one launch per step with parallel loops (large scenes), "
-            "'auto' picks by particle count"
+            "'auto': parallel on GPUs and on CPUs of 2+ threads from 40,000 particles, else fused"
         ),
     )
     guard: bool = field(
