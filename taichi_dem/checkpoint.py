@@ -28,6 +28,7 @@ from .generate import ParticleArrays
 
 FORMAT = 5  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13
 #: formats read: 2 (absolute positions, org taken as 0), 3 (its field cache taken as stale), 4
+#: (12 flags, padded), 5
 READABLE = (2, 3, 4, 5)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 
@@ -94,16 +95,13 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
     if "org" not in state and "kin" in state:
         # format 2: positions absolute, i.e. every particle in the frame at lattice point 0
         state["org"] = np.zeros((len(state["kin"]), 2), dtype=np.int32)
-    if meta["format"] < 4 and "flags" in state:
-        # 10 flags and no field cache: the next step evaluates the prepare-stage fields
-        flags = np.zeros(P.N_FLAGS, np.int32)
-        flags[: len(state["flags"])] = state["flags"]
-        flags[P.F_FIELD_STALE] = 1
-        state["flags"] = flags
     if "flags" in state and len(state["flags"]) < P.N_FLAGS:
-        # format 4: no F_STEP_STATUS slot (the host reads it only after a step writes it)
+        # formats 2-3: 10 flags, 4: 12 (no F_STEP_STATUS, which the host reads only after a
+        # step wrote it); the new slots start at 0
         flags = np.zeros(P.N_FLAGS, np.int32)
         flags[: len(state["flags"])] = state["flags"]
+        if meta["format"] < 4:
+            flags[P.F_FIELD_STALE] = 1  # no field cache: the next step evaluates the fields
         state["flags"] = flags
     particles = ParticleArrays(
         **{f.name: parts[f.name] for f in dataclasses.fields(ParticleArrays)}

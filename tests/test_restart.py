@@ -60,6 +60,36 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, precision, mode):
         assert np.array_equal(a[k], b[k])
 
 
+def test_format_4_checkpoint_resumes_bit_identically(tmp_path):
+    """A checkpoint of format 4 (12 control flags, before F_STEP_STATUS) still resumes: its
+    flags are padded on reading, and the parallel run (whose steps report through the new
+    slot) continues bit-identically. The file is this version's checkpoint rewritten as
+    format 4 (the 13th flag dropped, meta format 4).
+
+    Reference: the uninterrupted run of 2N steps (N = 1,000)."""
+    init_taichi("cpu", "float64")
+    straight = _bed("float64", "parallel")
+    straight.advance(2_000)
+    first = _bed("float64", "parallel")
+    first.advance(1_000)
+    path = checkpoint.save(first, tmp_path / "ck.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(bytes(arrays["meta"]).decode())
+    meta["format"] = 4
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    assert len(arrays["state__flags"]) == 13
+    arrays["state__flags"] = arrays["state__flags"][:12]
+    old = tmp_path / "ck4.npz"
+    np.savez(old, **arrays)
+    resumed = checkpoint.restore(old, scene=None)
+    resumed.advance(1_000)
+    assert np.array_equal(straight.kinematics(), resumed.kinematics())
+    a, b = straight.contacts(), resumed.contacts()
+    for k in ("i", "j", "en", "es"):
+        assert np.array_equal(a[k], b[k])
+
+
 def test_cli_resume_continues_a_run_to_the_same_final_state(tmp_path):
     """The CLI path: a run writing a checkpoint every 20,000 steps completes 60,000 steps;
     a copy of its folder cut back to the checkpoint at 40,000 (later files removed, as after
