@@ -5,14 +5,14 @@ The estimate follows the two particle loops of a step in ``taichi_dem/engine.py`
 array element the loop reads (once) or reads and writes (twice), with the element sizes of the
 run's precision taken from the Simulation's own ndarrays:
 
-- pair loop: ``kin`` (x, y, vx, vy, omega) read, ``prop`` (radius, mass, 1/m, 1/I, charge)
-  and ``mat`` read, ``nbc`` read, ``acc`` read and written, ``org`` read (float32 local
+- pair loop: ``kin`` (x, y, vx, vy, omega and the force sums) read and written, ``prop``
+  (radius, mass, 1/m, 1/I, charge, material) read, ``nbc`` read, ``org`` read (float32 local
   frames only); per listed pair slot: ``nb`` read, ``nbh`` (the contact history) read and
   written;
-- integration loop: ``kin`` read and written, ``prop`` read, ``acc`` read and cleared,
-  ``xref`` read, ``wlc`` read, ``org`` read (float32: walls see absolute positions).
+- integration loop: ``kin`` read and written (the sums cleared), ``prop`` read, ``xref``
+  read, ``wlc`` read, ``org`` read (float32: walls see absolute positions).
 
-The partner's ``kin``, ``prop`` and ``acc`` are taken as cache hits (neighbours are near in
+The partner's ``kin`` and ``prop`` are taken as cache hits (neighbours are near in
 index order after the sort by cell), the wall slots of the few particles touching a wall and
 the table rebuilds are left out, and so are write-allocate reads. It is the traffic a step
 cannot avoid if every array streams once through memory per loop, so rate x bytes is a lower
@@ -50,8 +50,8 @@ def bytes_per_particle_step(sim: Any) -> dict[str, float]:
     org = e["org"] if local else 0
     slots = listed_pairs_per_particle(sim)
     per_slot = e["nb"] + 2 * e["nbh"]
-    pair = e["kin"] + e["prop"] + e["mat"] + e["nbc"] + 2 * e["acc"] + org + slots * per_slot
-    integ = 2 * e["kin"] + e["prop"] + 2 * e["acc"] + e["xref"] + e["wlc"] + org
+    pair = 2 * e["kin"] + e["prop"] + e["nbc"] + org + slots * per_slot
+    integ = 2 * e["kin"] + e["prop"] + e["xref"] + e["wlc"] + org
     return {
         "pair_loop": float(pair),
         "integration_loop": float(integ),

@@ -26,10 +26,11 @@ from . import partition as P
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays
 
-FORMAT = 5  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13
+FORMAT = 6  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13;
+#: 6: the force sums in kin (8 components) instead of a separate acc
 #: formats read: 2 (absolute positions, org taken as 0), 3 (its field cache taken as stale), 4
-#: (12 flags, padded), 5
-READABLE = (2, 3, 4, 5)
+#: (12 flags, padded), 5 (kin and acc joined), 6
+READABLE = (2, 3, 4, 5, 6)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 
 
@@ -92,6 +93,9 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
             f"{str(path)!r}: checkpoint format {meta.get('format')}; this version reads "
             f"formats {', '.join(map(str, READABLE))} (rerun the scene to write one)",
         )
+    if "acc" in state and "kin" in state:
+        # formats 2-5: kin (x, y, vx, vy, omega) and acc (fx, fy, torque) as two arrays
+        state["kin"] = np.concatenate([state["kin"], state.pop("acc")], axis=1)
     if "org" not in state and "kin" in state:
         # format 2: positions absolute, i.e. every particle in the frame at lattice point 0
         state["org"] = np.zeros((len(state["kin"]), 2), dtype=np.int32)

@@ -28,6 +28,7 @@ from typing import Any
 import taichi as ti
 
 from . import walls as W
+from .arrays import FX, FY, MATERIAL, N_KIN, N_PROP, TQ
 from .model import Model, Structure, components
 from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS
 from .runtime import cpu_threads, current_arch, generation
@@ -45,8 +46,8 @@ warnings.filterwarnings(
 CPU_CHUNK = 512
 
 ARGS = (
-    "kin", "org", "acc", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
-    "fcache", "prop", "mat", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
+    "kin", "org", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
+    "fcache", "prop", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
     "cells", "pcell", "tiles", "xr", "xi", "xv",
 )  # fmt: skip
 
@@ -64,7 +65,7 @@ class Engine:
         def vec(n: int, dtype: Any = real, ndim: int = 1) -> Any:
             return nd(dtype=ti.types.vector(n, dtype), ndim=ndim)
 
-        KIN, ACC, V2, V22, W4 = vec(5), vec(3), vec(2), vec(2, ndim=2), vec(4)
+        KIN, PROP, V2, V22, W4 = vec(N_KIN), vec(N_PROP), vec(2), vec(2, ndim=2), vec(4)
         H1 = vec(c.n_slots)
         WI = vec(4, ti.i32)
         IV2 = vec(2, ti.i32)
@@ -138,7 +139,7 @@ class Engine:
             xi = ti.Vector([ki[0], ki[1]])
             vi = ti.Vector([ki[2], ki[3]])
             wi, ri, mi = ki[4], pi[0], pi[1]
-            mat_i = d.mat[i]
+            mat_i = ti.cast(pi[ti.static(MATERIAL)], ti.i32)
             fi = ti.Vector([0.0, 0.0])
             ti_ = 0.0 * ri
             for k in range(d.nbc[i]):
@@ -152,19 +153,24 @@ class Engine:
                 fv = ti.Vector([0.0, 0.0])
                 tj = 0.0 * ri
                 if delta > 0.0:
-                    n = dvec / dist  # (cos a_ij, sin a_ij), Eq. 5
+                    # the rates from the separation itself, (dv . d) / |d| and (d x dv) / |d|,
+                    # so that they do not wait for the normal's division (it is on the
+                    # critical path of the contact, see docs/engine.md)
+                    inv = 1.0 / dist
+                    n = dvec * inv  # (cos a_ij, sin a_ij), Eq. 5
                     t = ti.Vector([-n[1], n[0]])
                     dv = vi - ti.Vector([kj[2], kj[3]])
-                    vn = dv.dot(n)  # du_n / dt, Eq. 6
+                    vn = dv.dot(dvec) * inv  # du_n / dt, Eq. 6
                     wj = kj[4]
-                    vs = dv.dot(t)
+                    vs = (dvec[0] * dv[1] - dvec[1] * dv[0]) * inv  # dv . t
                     if ti.static(rotation):
-                        vs = dv.dot(t) + ri * wi + rj * wj  # du_s / dt, Eq. 7
+                        vs = vs + ri * wi + rj * wj  # du_s / dt, Eq. 7
                     mj = pj[1]
                     g = Geom(
                         delta=delta, vn=vn, vs=vs, wr=wi - wj, r_star=ri * rj / (ri + rj),
                         m_star=mi * mj / (mi + mj), dt=dt, kind=0,
-                        row=(mat_i * nm + d.mat[j]) * n_col, i=i, j=j,
+                        row=(mat_i * nm + ti.cast(pj[ti.static(MATERIAL)], ti.i32)) * n_col,
+                        i=i, j=j,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.nbh[slot], g)
                     d.nbh[slot] = h
@@ -177,12 +183,15 @@ class Engine:
                         tj -= mr
                     # the partner's share: race-free, since tiles of one colour never share
                     # a partner (Partition.pair_tile)
-                    a = d.acc[j]
-                    d.acc[j] = ti.Vector([a[0] - fv[0], a[1] - fv[1], a[2] + tj])
+                    d.kin[j][ti.static(FX)] = kj[ti.static(FX)] - fv[0]
+                    d.kin[j][ti.static(FY)] = kj[ti.static(FY)] - fv[1]
+                    d.kin[j][ti.static(TQ)] = kj[ti.static(TQ)] + tj
                 else:
                     d.nbh[slot] = ti.Vector.zero(real, n_slots)
-            a = d.acc[i]
-            d.acc[i] = ti.Vector([a[0] + fi[0], a[1] + fi[1], a[2] + ti_])
+            # no partner of this pass is i itself, so kin[i]'s sums are still those read above
+            d.kin[i][ti.static(FX)] = ki[ti.static(FX)] + fi[0]
+            d.kin[i][ti.static(FY)] = ki[ti.static(FY)] + fi[1]
+            d.kin[i][ti.static(TQ)] = ki[ti.static(TQ)] + ti_
 
         @ti.func
         def wall_contact_geometry(d: ti.template(), i, k, xi):
@@ -240,7 +249,9 @@ class Engine:
                             d.first[i, info[2]] = ti.Vector([time, xa[0]])
                     g = Geom(
                         delta=delta, vn=vn, vs=vs, wr=wi, r_star=ri, m_star=pi[1], dt=dt, kind=1,
-                        row=((nm + d.mat[i]) * nm + info[1]) * n_col, i=i, j=-1,
+                        row=((nm + ti.cast(pi[ti.static(MATERIAL)], ti.i32)) * nm + info[1])
+                        * n_col,
+                        i=i, j=-1,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.wlh[slot], g)
                     d.wlh[slot] = h
@@ -257,16 +268,16 @@ class Engine:
             """Walls, body forces, Eqs. 23-25 and symplectic Euler for particle i."""
             time = ti.cast(step, real) * d.prm[ti.static(L.p_dt)]
             ki, pi = d.kin[i], d.prop[i]
-            a = d.acc[i]
             xref = d.xref[i]
-            fv = ti.Vector([a[0], a[1]])
-            tq = a[2]
+            fv = ti.Vector([ki[ti.static(FX)], ki[ti.static(FY)]])  # the pair forces' sums
+            tq = ki[ti.static(TQ)]
             if ti.static(has_walls):
                 fw, tw = wall_pass(d, i, ki, pi, time)
                 fv += fw
                 tq += tw
             if ti.static(len(forces) > 0):
-                ka = ki  # the body forces see absolute positions
+                # (x, y, vx, vy, omega); the body forces see absolute positions
+                ka = ti.Vector([ki[0], ki[1], ki[2], ki[3], ki[4]])
                 if ti.static(part.local):
                     xa = part.absolute(d, i, ti.Vector([ki[0], ki[1]]))
                     ka = ti.Vector([xa[0], xa[1], ki[2], ki[3], ki[4]])
@@ -368,17 +379,17 @@ class Engine:
         @ti.kernel
         def run_fused(
             nsteps: ti.i32, step0: ti.i64,
-            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ) -> ti.i32:  # fmt: skip
             """Advance up to nsteps steps on one thread; returns the steps completed."""
             return fused_body(
                 bundle(
-                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop, mat=mat,
+                    prop=prop,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 ),
@@ -388,17 +399,17 @@ class Engine:
 
         @ti.kernel
         def rebuild_parallel(
-            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
             """Rebuild the tables with parallel loops (see rebuild_body)."""
             rebuild_body(
                 bundle(
-                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop, mat=mat,
+                    prop=prop,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 )
@@ -406,17 +417,17 @@ class Engine:
 
         @ti.kernel
         def cells_from_xref(
-            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
             """The cell lists of the last table build (after a state was restored)."""
             part.cells_of_last_build(
                 bundle(
-                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop, mat=mat,
+                    prop=prop,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 )
@@ -425,17 +436,17 @@ class Engine:
         @ti.kernel
         def step_parallel(
             step: ti.i64, s: ti.i32,
-            kin: KIN, org: IV2, acc: ACC, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
+            kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: KIN, mat: I1, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
             """One step (after any due rebuild) with parallel loops; see parallel_body."""
             parallel_body(
                 bundle(
-                    kin=kin, org=org, acc=acc, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
+                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
                     wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop, mat=mat,
+                    prop=prop,
                     tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
                     aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
                 ),
@@ -487,7 +498,7 @@ class Engine:
 
         @ti.kernel
         def diagnostics(
-            kin: KIN, org: IV2, nbc: I1, nb: I1, nbh: H1, wlc: I1, wl: I1, wlh: H1, prop: KIN,
+            kin: KIN, org: IV2, nbc: I1, nb: I1, nbh: H1, wlc: I1, wl: I1, wlh: H1, prop: PROP,
             wall_geom: W4, wall_info: WI, prm: R1, iprm: I1, coord: I1, counts: I1, worst: R1,
         ):  # fmt: skip
             """Contacts (pairs, walls), coordination and largest overlap / radius per particle."""

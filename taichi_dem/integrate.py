@@ -26,7 +26,7 @@ BLOWUP_WALL = 2  # the centre went through a wall
 
 def init(state: Any) -> None:
     """Prepare a state for stepping: zero force accumulators, request a table build."""
-    state.acc.fill(0)
+    state.clear_forces()
     state.flags_set(F_REBUILD, 1)
 
 
@@ -74,8 +74,7 @@ class SymplecticEuler:
             x[0] = x0 + (x[0] - x0) - period * ti.floor((x[0] - x0) / period)
         if ti.static(self.guard or self.has_walls):
             self.check(d, i, p[0], x_old, x, v, w, s, dt)
-        d.kin[i] = ti.Vector([x[0], x[1], v[0], v[1], w])
-        d.acc[i] = ti.Vector([0.0, 0.0, 0.0])
+        d.kin[i] = ti.Vector([x[0], x[1], v[0], v[1], w, 0.0, 0.0, 0.0])  # sums cleared
         return x
 
     @ti.func

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
+from .arrays import CHARGE, INV_INERTIA, INV_MASS, MASS, MATERIAL, N_PROP, RADIUS
 from .config import SceneConfig
 from .contact import REGISTRY as CONTACT_REGISTRY
 from .contact import ContactModel, ContactSpec, MaterialPair, contact_spec
@@ -261,10 +262,12 @@ class Model:
             info[: self.walls.n, 1] = self.walls.material
             info[: self.walls.n, 2] = self.walls.track
             info[: self.walls.n, 3] = self.walls.group
-        prop = np.stack([p.radius, self.mass, 1.0 / self.mass, 1.0 / self.inertia, self.charge], 1)
+        prop = np.zeros((len(p.radius), N_PROP))
+        prop[:, RADIUS], prop[:, MASS], prop[:, CHARGE] = p.radius, self.mass, self.charge
+        prop[:, INV_MASS], prop[:, INV_INERTIA] = 1.0 / self.mass, 1.0 / self.inertia
+        prop[:, MATERIAL] = p.material  # an index, exact as a float
         self.dev = {
             "prop": vec(prop),
-            "mat": arr(p.material.astype(np.int32), ti.i32),
             "tab": arr(self.table.ravel()),
             "wall_geom": vec(geom),
             "wall_info": ivec(info),

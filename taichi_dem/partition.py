@@ -240,7 +240,7 @@ class Partition:
                     g0 = ti.cast(ti.floor(px * hinv), ti.i32)
                     x[0] = ((ox - wrap * period) - ti.cast(g0, self.real) * h) + x[0]
                     g[0] = g0
-            d.kin[i] = ti.Vector([x[0], x[1], k[2], k[3], k[4]])
+            d.kin[i] = ti.Vector([x[0], x[1], k[2], k[3], k[4], k[5], k[6], k[7]])
             d.org[i] = g
 
     @ti.func

@@ -1,13 +1,13 @@
 """The dynamic side of a simulation: everything a step changes, as Taichi ndarrays.
 
-A :class:`State` holds positions, velocities, angular velocities, force and torque
-accumulators, the positions of the last table build, each particle's first contact with the
-recorded walls, the pair and wall contact tables (active flags and history, both layers), the
-control flags, the field a prepare stage keeps between refreshes and the step count.
-:meth:`State.to_host` / :meth:`State.from_host` move all of it to and from numpy (checkpoints,
-restart), :meth:`State.snapshot` / :meth:`State.restore` copy it on the device (the blow-up
-guard). The binning grid (sorted cell lists) is scratch
-(rebuilt from the state) and live in :class:`Scratch`.
+A :class:`State` holds positions, velocities, angular velocities and the force and torque
+accumulators (one record per particle, :mod:`taichi_dem.arrays`), the positions of the last
+table build, each particle's first contact with the recorded walls, the pair and wall contact
+tables (active flags and history, both layers), the control flags, the field a prepare stage
+keeps between refreshes and the step count. :meth:`State.to_host` / :meth:`State.from_host`
+move all of it to and from numpy (checkpoints, restart), :meth:`State.snapshot` /
+:meth:`State.restore` copy it on the device (the blow-up guard). The binning grid (sorted cell
+lists) is scratch (rebuilt from the state) and lives in :class:`Scratch`.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
+from .arrays import N_KIN
 from .model import Model
 from .partition import F_FIELD_STALE, F_REBUILD, N_FLAGS
 from .runtime import numpy_real
@@ -26,7 +27,6 @@ from .runtime import numpy_real
 STATE_ARRAYS = (
     "kin",
     "org",
-    "acc",
     "xref",
     "first",
     "nbc",
@@ -80,7 +80,7 @@ class State:
 
     def kinematics(self, model: Model) -> np.ndarray:
         """(n, 5) float64: x, y (m, absolute), vx, vy (m/s), omega (rad/s)."""
-        k = self.kin.to_numpy().astype(np.float64)
+        k = self.kin.to_numpy()[:, :5].astype(np.float64)
         if model.comps.partition.local:
             h = model.lattice
             g = self.org.to_numpy().astype(np.float64)
@@ -102,9 +102,17 @@ class State:
             h = model.lattice
             g = np.floor(k[:, :2] / h).astype(np.int32)
             k[:, :2] -= g * h
-        self.kin.from_numpy(k.astype(real))
+        full = self.kin.to_numpy()  # the force sums stay as they are
+        full[:, :5] = k.astype(real)
+        self.kin.from_numpy(full)
         self.org.from_numpy(g)
         self.flags_set(F_FIELD_STALE, 1)  # fields kept between refreshes are of old positions
+
+    def clear_forces(self) -> None:
+        """Zero the force and torque sums of every particle (kin[:, 5:8])."""
+        full = self.kin.to_numpy()
+        full[:, 5:] = 0
+        self.kin.from_numpy(full)
 
     def flags_set(self, index: int, value: int) -> None:
         self.flags[index] = value
@@ -164,9 +172,8 @@ def _allocate(model: Model, cap: Capacity) -> dict[str, Any]:
 
     hist = vec(model.comps.n_slots)
     return {
-        "kin": ti.ndarray(vec(5), n),
+        "kin": ti.ndarray(vec(N_KIN), n),
         "org": ti.ndarray(ti.types.vector(2, ti.i32), n),
-        "acc": ti.ndarray(vec(3), n),
         "xref": ti.ndarray(vec(2), n),
         "first": ti.ndarray(vec(2), (n, ntrack)),
         "nbc": ti.ndarray(ti.i32, 2 * n),

@@ -60,11 +60,14 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, precision, mode):
         assert np.array_equal(a[k], b[k])
 
 
-def test_format_4_checkpoint_resumes_bit_identically(tmp_path):
-    """A checkpoint of format 4 (12 control flags, before F_STEP_STATUS) still resumes: its
-    flags are padded on reading, and the parallel run (whose steps report through the new
-    slot) continues bit-identically. The file is this version's checkpoint rewritten as
-    format 4 (the 13th flag dropped, meta format 4).
+@pytest.mark.parametrize("fmt", [4, 5])
+def test_older_checkpoint_formats_resume_bit_identically(tmp_path, fmt):
+    """Checkpoints of formats 4 and 5 still resume bit-identically in a parallel run. Both
+    keep the force sums in their own array ``acc`` next to a five-component ``kin``, which
+    reading joins; format 4 also has 12 control flags (before F_STEP_STATUS), padded on
+    reading (the parallel steps report through the new slot). The file is this version's
+    checkpoint rewritten in the older format (kin split, the 13th flag dropped for 4, meta
+    format).
 
     Reference: the uninterrupted run of 2N steps (N = 1,000)."""
     init_taichi("cpu", "float64")
@@ -76,11 +79,14 @@ def test_format_4_checkpoint_resumes_bit_identically(tmp_path):
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}
     meta = json.loads(bytes(arrays["meta"]).decode())
-    meta["format"] = 4
+    meta["format"] = fmt
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    assert len(arrays["state__flags"]) == 13
-    arrays["state__flags"] = arrays["state__flags"][:12]
-    old = tmp_path / "ck4.npz"
+    assert len(arrays["state__flags"]) == 13 and arrays["state__kin"].shape[1] == 8
+    if fmt == 4:
+        arrays["state__flags"] = arrays["state__flags"][:12]
+    arrays["state__acc"] = arrays["state__kin"][:, 5:].copy()
+    arrays["state__kin"] = arrays["state__kin"][:, :5].copy()
+    old = tmp_path / f"ck{fmt}.npz"
     np.savez(old, **arrays)
     resumed = checkpoint.restore(old, scene=None)
     resumed.advance(1_000)

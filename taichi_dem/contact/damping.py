@@ -41,5 +41,7 @@ class ViscousDamping(SubModel):
 
     @ti.func
     def eta(self, d: ti.template(), g, k):
-        """Dashpot coefficient of a mode of stiffness k (N/m), in N s/m."""
-        return d.prm[ti.static(self.L.p_two_zeta)] * ti.sqrt(g.m_star * k)
+        """Dashpot coefficient of a mode of stiffness k (N/m), in N s/m: sqrt(4 zeta^2 m* k)
+        (one multiplication fewer after k than 2 zeta sqrt(m* k); the same bits for zeta 1)."""
+        two_zeta = d.prm[ti.static(self.L.p_two_zeta)]
+        return ti.sqrt((two_zeta * two_zeta * g.m_star) * k)

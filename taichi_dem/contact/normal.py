@@ -55,10 +55,12 @@ class HertzNormal(SubModel):
 
     @ti.func
     def increment(self, d: ti.template(), g, e_n):
-        """Eq. 8: e_n + K_n(delta - du_n / 2) du_n (mid-step stiffness)."""
-        dun = g.vn * g.dt  # du_n, Eq. 6
-        k_mid = self.stiffness(d, g, ti.max(g.delta - 0.5 * dun, 0.0))
-        return e_n + k_mid * dun
+        """Eq. 8: e_n + K_n(delta - du_n / 2) du_n (mid-step stiffness), evaluated as
+        e_n + sqrt(R* (delta - du_n / 2)) (2 E* du_n): the factor 2 E* du_n does not wait for
+        the square root, which ends the contact's longest chain of dependent operations."""
+        e_star = d.tab[g.row + ti.static(self.L.c_e_star)]
+        d_mid = g.delta - g.vn * (0.5 * g.dt)  # du_n = vn dt, Eq. 6
+        return e_n + ti.sqrt(g.r_star * ti.max(d_mid, 0.0)) * ((2.0 * e_star) * (g.vn * g.dt))
 
 
 @ti.data_oriented

@@ -50,8 +50,9 @@ class PaperTangential(SubModel):
         ratio = d.tab[g.row + ti.static(self.L.c_ks_ratio)]
         ks_sqrt = d.tab[g.row + ti.static(self.L.c_ks_sqrt)]
         mu = d.tab[g.row + ti.static(self.L.c_mu)]
-        e_s = h[ti.static(self.L.h_e_s)] + ratio * kn * (g.vs * g.dt)  # Eqs. 7, 13, 16, 29
-        d_s = eta_n * ks_sqrt * g.vs  # Eqs. 14, 17 (du_s / dt = vs)
+        # the factors that do not depend on K_n first (they do not wait for its square root)
+        e_s = h[ti.static(self.L.h_e_s)] + kn * (ratio * (g.vs * g.dt))  # Eqs. 7, 13, 16, 29
+        d_s = eta_n * (ks_sqrt * g.vs)  # Eqs. 14, 17 (du_s / dt = vs)
         cap = mu * e_n
         if ti.abs(e_s) >= cap:
             # Eq. 19: slip; the slider carries mu e_n and the dashpot nothing
