@@ -26,11 +26,11 @@ from . import partition as P
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays
 
-FORMAT = 6  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13;
-#: 6: the force sums in kin (8 components) instead of a separate acc
+FORMAT = 7  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13;
+#: 6: the force sums in kin (8 components) instead of a separate acc; 7: slot-major tables
 #: formats read: 2 (absolute positions, org taken as 0), 3 (its field cache taken as stale), 4
-#: (12 flags, padded), 5 (kin and acc joined), 6
-READABLE = (2, 3, 4, 5, 6)
+#: (12 flags, padded), 5 (kin and acc joined), 6, 2-6 (tables reordered), 7
+READABLE = (2, 3, 4, 5, 6, 7)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 
 
@@ -96,6 +96,13 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
     if "acc" in state and "kin" in state:
         # formats 2-5: kin (x, y, vx, vy, omega) and acc (fx, fy, torque) as two arrays
         state["kin"] = np.concatenate([state["kin"], state.pop("acc")], axis=1)
+    if meta["format"] < 7 and "nb" in state:
+        # formats 2-6: particle-major tables, slot (layer n + i) cap + k
+        cap = meta["capacity"]
+        n = len(state["nbc"]) // 2
+        for k, c in (("nb", "pairs"), ("nbh", "pairs"), ("wl", "walls"), ("wlh", "walls")):
+            if k in state:
+                state[k] = P.slot_major(state[k], n, int(cap[c]))
     if "org" not in state and "kin" in state:
         # format 2: positions absolute, i.e. every particle in the frame at lattice point 0
         state["org"] = np.zeros((len(state["kin"]), 2), dtype=np.int32)

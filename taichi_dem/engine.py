@@ -143,7 +143,7 @@ class Engine:
             fi = ti.Vector([0.0, 0.0])
             ti_ = 0.0 * ri
             for k in range(d.nbc[i]):
-                slot = i * cap + k
+                slot = part.slot(d, cap, 0, i, k)
                 j = d.nb[slot]
                 kj, pj = d.kin[j], d.prop[j]
                 dvec = part.sep(d, i, xi, j, ti.Vector([kj[0], kj[1]]))
@@ -211,7 +211,8 @@ class Engine:
             if group >= 0:
                 for m2 in range(d.wlc[i]):
                     if m2 != m:
-                        gap2, n2, g2 = wall_contact_geometry(d, i, d.wl[i * wcap + m2], xi)
+                        kw = d.wl[part.slot(d, wcap, 0, i, m2)]
+                        gap2, n2, g2 = wall_contact_geometry(d, i, kw, xi)
                         if g2 == group and n.dot(n2) > 0.7071:
                             if gap2 < gap or (gap2 == gap and m2 < m):
                                 hidden = True
@@ -229,7 +230,7 @@ class Engine:
             vi = ti.Vector([ki[2], ki[3]])
             wi, ri = ki[4], pi[0]
             for m in range(d.wlc[i]):
-                slot = i * wcap + m
+                slot = part.slot(d, wcap, 0, i, m)
                 k = d.wl[slot]
                 info = d.wall_info[k]
                 gap, n, group = wall_contact_geometry(d, i, k, xi)
@@ -471,16 +472,16 @@ class Engine:
                 nwall = 0
                 wmax = 0.0 * ri
                 for k in range(d.nbc[i]):
-                    if d.nbh[i * cap + k][0] != 0.0:
-                        j = d.nb[i * cap + k]
+                    if d.nbh[part.slot(d, cap, 0, i, k)][0] != 0.0:
+                        j = d.nb[part.slot(d, cap, 0, i, k)]
                         rj = d.prop[j][0]
                         dv = part.sep(d, i, xi, j, part.pos(d, j))
                         npair += 1
                         wmax = ti.max(wmax, (ri + rj - dv.norm()) / ti.min(ri, rj))
                 if ti.static(has_walls):
                     for m in range(d.wlc[i]):
-                        if d.wlh[i * wcap + m][0] != 0.0:
-                            kw = d.wl[i * wcap + m]
+                        if d.wlh[part.slot(d, wcap, 0, i, m)][0] != 0.0:
+                            kw = d.wl[part.slot(d, wcap, 0, i, m)]
                             kind, a, b = part.wall_in_frame(d, i, kw)
                             gap, _n = W.wall_gap(kind, a, b, xi)
                             nwall += 1
@@ -490,9 +491,9 @@ class Engine:
                 ti.atomic_add(counts[0], npair)
                 ti.atomic_add(counts[1], nwall)
             for slot in range(d.iprm[ti.static(L.i_n)] * d.iprm[ti.static(L.i_cap_pairs)]):
-                cap = d.iprm[ti.static(L.i_cap_pairs)]
-                i = slot // cap
-                if slot % cap < d.nbc[i]:
+                n = d.iprm[ti.static(L.i_n)]
+                i = slot % n  # slot-major (Partition.slot): slot = k n + i in layer 0
+                if slot // n < d.nbc[i]:
                     if d.nbh[slot][0] != 0.0:
                         ti.atomic_add(coord[d.nb[slot]], 1)
 

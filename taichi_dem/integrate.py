@@ -97,7 +97,7 @@ class SymplecticEuler:
             x_end = x_old + v * dt  # the move itself (before any periodic wrap)
             hit = -1
             for m in range(d.wlc[i]):
-                kw = d.wl[i * wcap + m]
+                kw = d.wl[self.part.slot(d, wcap, 0, i, m)]
                 kind, a, b = self.part.wall_in_frame(d, i, kw)
                 if W.wall_crossed(kind, a, b, x_old, x_end):
                     hit = kw

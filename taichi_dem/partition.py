@@ -141,8 +141,10 @@ def colours(grid: Grid) -> int:
 class Partition:
     """The binning and table-building ``@ti.func``s of one structure.
 
-    Flat table indexing: slot (layer, i, k) of a table of capacity cap is
-    (layer * n + i) * cap + k; counts are at layer * n + i (see :mod:`taichi_dem.arrays`).
+    Flat table indexing, slot-major: slot (layer, i, k) of a table of capacity cap is
+    (layer * cap + k) * n + i (:meth:`slot`), so that the k-th slots of consecutive particles
+    are adjacent in memory and a pass over the particles streams the few slots in use densely;
+    counts are at layer * n + i (see :mod:`taichi_dem.arrays`).
     """
 
     def __init__(self, periodic: bool, parallel: bool, has_walls: bool, local: bool) -> None:
@@ -155,6 +157,12 @@ class Partition:
         self.L = ns
         self.real = real
         self.n_slots = n_slots
+
+    @ti.func
+    def slot(self, d: ti.template(), cap, layer, i, k):
+        """Index of slot k of particle i in layer 0 (current) or 1 (previous) of a table of
+        capacity cap: (layer cap + k) n + i."""
+        return (layer * cap + k) * d.iprm[ti.static(self.L.i_n)] + i
 
     # ------------------------------------------------------------------ geometry
     # Absolute frame (float64): kin[i] holds the position in metres. Local frame (float32):
@@ -360,15 +368,15 @@ class Partition:
         cap = d.iprm[ti.static(self.L.i_cap_pairs)]
         cnt = d.nbc[i]
         for k in range(cnt):
-            d.nb[(n + i) * cap + k] = d.nb[i * cap + k]
-            d.nbh[(n + i) * cap + k] = d.nbh[i * cap + k]
+            d.nb[self.slot(d, cap, 1, i, k)] = d.nb[self.slot(d, cap, 0, i, k)]
+            d.nbh[self.slot(d, cap, 1, i, k)] = d.nbh[self.slot(d, cap, 0, i, k)]
         d.nbc[n + i] = cnt
         if ti.static(self.has_walls):
             wcap = d.iprm[ti.static(self.L.i_cap_walls)]
             cw = d.wlc[i]
             for k in range(cw):
-                d.wl[(n + i) * wcap + k] = d.wl[i * wcap + k]
-                d.wlh[(n + i) * wcap + k] = d.wlh[i * wcap + k]
+                d.wl[self.slot(d, wcap, 1, i, k)] = d.wl[self.slot(d, wcap, 0, i, k)]
+                d.wlh[self.slot(d, wcap, 1, i, k)] = d.wlh[self.slot(d, wcap, 0, i, k)]
             d.wlc[n + i] = cw
 
     @ti.func
@@ -386,7 +394,6 @@ class Partition:
         n = d.iprm[ti.static(self.L.i_n)]
         cap = d.iprm[ti.static(self.L.i_cap_pairs)]
         stride = self.n_cells(d) + 1
-        old = (n + i) * cap
         cnt_old = d.nbc[n + i]
         xi = self.pos(d, i)
         ri = d.prop[i][0]
@@ -416,10 +423,11 @@ class Partition:
                                     if cnt < cap:
                                         h = ti.Vector.zero(self.real, ti.static(self.n_slots))
                                         for k in range(cnt_old):
-                                            if d.nb[old + k] == j:
-                                                h = d.nbh[old + k]
-                                        d.nb[i * cap + cnt] = j
-                                        d.nbh[i * cap + cnt] = h
+                                            old = self.slot(d, cap, 1, i, k)
+                                            if d.nb[old] == j:
+                                                h = d.nbh[old]
+                                        d.nb[self.slot(d, cap, 0, i, cnt)] = j
+                                        d.nbh[self.slot(d, cap, 0, i, cnt)] = h
                                     else:
                                         self.overflow(d, 1, i, cnt + 1)
                                     cnt += 1
@@ -430,7 +438,6 @@ class Partition:
         """List the walls within r_i + skin of particle i, carrying flag and history."""
         n = d.iprm[ti.static(self.L.i_n)]
         wcap = d.iprm[ti.static(self.L.i_cap_walls)]
-        old = (n + i) * wcap
         cnt_old = d.wlc[n + i]
         xi = self.pos(d, i)
         reach = d.prop[i][0] + d.prm[ti.static(self.L.p_skin)]
@@ -442,10 +449,11 @@ class Partition:
                 if cnt < wcap:
                     h = ti.Vector.zero(self.real, ti.static(self.n_slots))
                     for m in range(cnt_old):
-                        if d.wl[old + m] == k:
-                            h = d.wlh[old + m]
-                    d.wl[i * wcap + cnt] = k
-                    d.wlh[i * wcap + cnt] = h
+                        old = self.slot(d, wcap, 1, i, m)
+                        if d.wl[old] == k:
+                            h = d.wlh[old]
+                    d.wl[self.slot(d, wcap, 0, i, cnt)] = k
+                    d.wlh[self.slot(d, wcap, 0, i, cnt)] = h
                 else:
                     self.overflow(d, 2, i, cnt + 1)
                 cnt += 1
@@ -563,10 +571,25 @@ class Partition:
 
 
 def grown(flat: np.ndarray, n: int, cap: int, new_cap: int) -> np.ndarray:
-    """A flat two-layer table (2 n cap slots, optionally vector-valued) padded with zeros to
-    new_cap slots per particle (host side)."""
+    """A flat two-layer table (2 n cap slots, optionally vector-valued, slot-major) padded
+    with zeros to new_cap slots per particle (host side)."""
     tail = flat.shape[1:]
-    old = flat.reshape((2, n, cap) + tail)
-    out = np.zeros((2, n, new_cap) + tail, dtype=flat.dtype)
-    out[:, :, :cap] = old
+    old = flat.reshape((2, cap, n) + tail)
+    out = np.zeros((2, new_cap, n) + tail, dtype=flat.dtype)
+    out[:, :cap] = old
     return out.reshape((2 * n * new_cap,) + tail)
+
+
+def current_layer(flat: np.ndarray, n: int, cap: int) -> np.ndarray:
+    """(n, cap, ...) view of layer 0 (the current lists) of a flat slot-major table (host)."""
+    tail = flat.shape[1:]
+    return np.swapaxes(flat[: cap * n].reshape((cap, n) + tail), 0, 1)
+
+
+def slot_major(flat: np.ndarray, n: int, cap: int) -> np.ndarray:
+    """A flat two-layer table of the particle-major order of checkpoint formats 2-6, slot
+    (layer n + i) cap + k, in this version's slot-major order (host side)."""
+    tail = flat.shape[1:]
+    return np.ascontiguousarray(
+        np.swapaxes(flat.reshape((2, n, cap) + tail), 1, 2).reshape(flat.shape)
+    )

@@ -466,8 +466,8 @@ class Simulation:
         s = self.st
         cap = s.capacity.pairs if which == "nb" else s.capacity.walls
         cnt = getattr(s, which + "c").to_numpy()[: self.n]
-        part = getattr(s, which).to_numpy()[: self.n * cap].reshape(self.n, cap)
-        hist = getattr(s, which + "h").to_numpy()[: self.n * cap].reshape(self.n, cap, -1)
+        part = P.current_layer(getattr(s, which).to_numpy(), self.n, cap)
+        hist = P.current_layer(getattr(s, which + "h").to_numpy(), self.n, cap)
         mask = (np.arange(cap)[None, :] < cnt[:, None]) & (hist[..., 0] != 0)
         return np.nonzero(mask)[0], part[mask], hist[mask].astype(np.float64)
 

@@ -8,6 +8,7 @@ import pytest
 from conftest import scene
 
 from taichi_dem import CapacityError, Simulation
+from taichi_dem.partition import current_layer
 
 R = 0.005
 
@@ -25,7 +26,7 @@ def _pairs_brute(x: np.ndarray, r: np.ndarray, skin: float, period: float | None
 
 def _pairs_table(sim: Simulation) -> set:
     cnt = sim.st.nbc.to_numpy()[: sim.n]
-    jj = sim.st.nb.to_numpy()[: sim.n * sim.capacity].reshape(sim.n, -1)
+    jj = current_layer(sim.st.nb.to_numpy(), sim.n, sim.capacity)
     return {(i, int(jj[i, k])) for i in range(sim.n) for k in range(cnt[i])}
 
 

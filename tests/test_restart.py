@@ -60,14 +60,15 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, precision, mode):
         assert np.array_equal(a[k], b[k])
 
 
-@pytest.mark.parametrize("fmt", [4, 5])
+@pytest.mark.parametrize("fmt", [4, 5, 6])
 def test_older_checkpoint_formats_resume_bit_identically(tmp_path, fmt):
-    """Checkpoints of formats 4 and 5 still resume bit-identically in a parallel run. Both
-    keep the force sums in their own array ``acc`` next to a five-component ``kin``, which
-    reading joins; format 4 also has 12 control flags (before F_STEP_STATUS), padded on
-    reading (the parallel steps report through the new slot). The file is this version's
-    checkpoint rewritten in the older format (kin split, the 13th flag dropped for 4, meta
-    format).
+    """Checkpoints of formats 4-6 still resume bit-identically in a parallel run. All three
+    order their contact tables by particle (slot (layer n + i) cap + k), which reading
+    reorders by slot; 4 and 5 keep the force sums in their own array ``acc`` next to a
+    five-component ``kin``, which reading joins; 4 also has 12 control flags (before
+    F_STEP_STATUS), padded on reading (the parallel steps report through the new slot). The
+    file is this version's checkpoint rewritten in the older format (tables reordered, kin
+    split for 4-5, the 13th flag dropped for 4, meta format).
 
     Reference: the uninterrupted run of 2N steps (N = 1,000)."""
     init_taichi("cpu", "float64")
@@ -84,8 +85,15 @@ def test_older_checkpoint_formats_resume_bit_identically(tmp_path, fmt):
     assert len(arrays["state__flags"]) == 13 and arrays["state__kin"].shape[1] == 8
     if fmt == 4:
         arrays["state__flags"] = arrays["state__flags"][:12]
-    arrays["state__acc"] = arrays["state__kin"][:, 5:].copy()
-    arrays["state__kin"] = arrays["state__kin"][:, :5].copy()
+    if fmt <= 5:
+        arrays["state__acc"] = arrays["state__kin"][:, 5:].copy()
+        arrays["state__kin"] = arrays["state__kin"][:, :5].copy()
+    n = len(arrays["state__kin"])
+    for k, c in (("nb", "pairs"), ("nbh", "pairs"), ("wl", "walls"), ("wlh", "walls")):
+        flat = arrays[f"state__{k}"]
+        cap = meta["capacity"][c]
+        by_slot = flat.reshape((2, cap, n) + flat.shape[1:])
+        arrays[f"state__{k}"] = np.swapaxes(by_slot, 1, 2).reshape(flat.shape).copy()
     old = tmp_path / f"ck{fmt}.npz"
     np.savez(old, **arrays)
     resumed = checkpoint.restore(old, scene=None)
