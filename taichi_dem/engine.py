@@ -153,9 +153,7 @@ class Engine:
                 fv = ti.Vector([0.0, 0.0])
                 tj = 0.0 * ri
                 if delta > 0.0:
-                    # the rates from the separation itself, (dv . d) / |d| and (d x dv) / |d|,
-                    # so that they do not wait for the normal's division (it is on the
-                    # critical path of the contact, see docs/engine.md)
+                    # rates (dv . d) / |d|, (d x dv) / |d|: off the chain through n (engine.md)
                     inv = 1.0 / dist
                     n = dvec * inv  # (cos a_ij, sin a_ij), Eq. 5
                     t = ti.Vector([-n[1], n[0]])
@@ -251,8 +249,7 @@ class Engine:
                     g = Geom(
                         delta=delta, vn=vn, vs=vs, wr=wi, r_star=ri, m_star=pi[1], dt=dt, kind=1,
                         row=((nm + ti.cast(pi[ti.static(MATERIAL)], ti.i32)) * nm + info[1])
-                        * n_col,
-                        i=i, j=-1,
+                        * n_col, i=i, j=-1,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.wlh[slot], g)
                     d.wlh[slot] = h
