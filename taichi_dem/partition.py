@@ -560,7 +560,8 @@ class Partition:
             self.scatter(d, i)
         for i in range(n):
             self.build_lists(d, i)
-        self.list_tiles(d)
+        if ti.static(self.parallel):  # tiles are the parallel pair pass's work items
+            self.list_tiles(d)
         self.finish(d)
 
     @ti.func

@@ -105,12 +105,12 @@ class ContactModel:
         """
         hn = h
         e_n = h[ti.static(self.L.h_e_n)]
+        kn = self.normal.stiffness(d, g, g.delta)
         if h[ti.static(self.L.h_active)] == 0.0:
             hn = ti.Vector.zero(self.real, ti.static(self.n_slots))
-            e_n = self.normal.start(d, g)
+            e_n = self.normal.start(d, g, kn)
         else:
             e_n = self.normal.increment(d, g, e_n)
-        kn = self.normal.stiffness(d, g, g.delta)
         eta_n = 0.0 * kn
         if ti.static(self.has_damping):
             eta_n = self.damping.eta(d, g, kn)

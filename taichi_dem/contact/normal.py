@@ -48,10 +48,10 @@ class HertzNormal(SubModel):
         return 2.0 * e_star * ti.sqrt(g.r_star * ti.max(delta, 0.0))
 
     @ti.func
-    def start(self, d: ti.template(), g):
-        """Elastic force at the first overlap: (4/3) E* sqrt(R*) delta^1.5, N."""
-        e_star = d.tab[g.row + ti.static(self.L.c_e_star)]
-        return (4.0 / 3.0) * e_star * ti.sqrt(g.r_star) * g.delta * ti.sqrt(g.delta)
+    def start(self, d: ti.template(), g, kn):
+        """Elastic force at the first overlap: (4/3) E* sqrt(R*) delta^1.5 = (2/3) delta K_n,
+        N (kn: K_n at this overlap)."""
+        return (2.0 / 3.0) * g.delta * kn
 
     @ti.func
     def increment(self, d: ti.template(), g, e_n):
@@ -84,9 +84,9 @@ class LinearNormal(SubModel):
         return d.prm[ti.static(self.L.p_k_linear)] + 0.0 * delta
 
     @ti.func
-    def start(self, d: ti.template(), g):
-        """K_n delta at the first overlap, N."""
-        return d.prm[ti.static(self.L.p_k_linear)] * g.delta
+    def start(self, d: ti.template(), g, kn):
+        """K_n delta at the first overlap, N (kn: the constant K_n)."""
+        return kn * g.delta
 
     @ti.func
     def increment(self, d: ti.template(), g, e_n):
