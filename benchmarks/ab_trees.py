@@ -1,0 +1,102 @@
+"""Interleaved A/B of the stepping speed of two or more source trees (checkouts) of the engine.
+
+    python benchmarks/ab_trees.py --rounds 3 --kind packing ../wt-baseline .
+    python benchmarks/ab_trees.py --kind bed100000 --steps 100 ../wt-baseline .
+    python benchmarks/ab_trees.py --kind packsettled --steps 60000 --repeats 3 A B C
+
+Each round runs every tree once, in order, each in its own process (``PYTHONPATH=<tree>``,
+this script with ``--worker``), so that all trees see the same load of the machine. A worker
+builds the scene, steps the warm-up (untimed: set-up, compile, and for ``packsettled`` the
+pour), then times ``--repeats`` calls of ``advance(--steps)``. Kinds (both the current and
+the pre-rewrite API):
+
+- ``packing``: configs/packing.yaml from its start (``--steps 220000``: the whole scene);
+- ``packsettled``: the same after 160,000 steps of warm-up (the settled bed);
+- ``bedN``: the hexagonal bed of :func:`taichi_dem.beds.bed_particles` of N particles
+  (200 steps of warm-up), ``--mode`` fused or parallel, ``--threads``.
+
+Prints per tree the median particle-steps/s of all repeats with min-max and the ratio to the
+first tree. Timing is wall clock on a shared machine: compare within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+
+def worker(a: argparse.Namespace) -> None:
+    import taichi_dem
+    from taichi_dem import Simulation
+
+    root = taichi_dem.__file__.rsplit("/taichi_dem/", 1)[0]
+    if a.kind in ("packing", "packsettled"):
+        sim = Simulation(root + "/configs/packing.yaml", threads=a.threads)
+        warm = 160_000 if a.kind == "packsettled" else 1
+    elif a.kind.startswith("bed"):
+        from taichi_dem.beds import bed_particles, bed_scene
+
+        p, width = bed_particles(int(a.kind[3:]), seed=0)
+        scene = bed_scene(width, a.precision)
+        scene["simulation"]["mode"] = a.mode
+        sim = Simulation(scene, particles=p, threads=a.threads)
+        warm = 200
+    else:
+        raise SystemExit(f"--kind {a.kind!r}; valid: packing, packsettled, bedN")
+    sim.advance(warm)
+    rates = []
+    for _ in range(a.repeats):
+        t = time.perf_counter()
+        sim.advance(a.steps)
+        rates.append(sim.n * a.steps / (time.perf_counter() - t))
+    print(json.dumps({"rates": rates}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("trees", nargs="*", help="source trees (folders holding taichi_dem/)")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--kind", default="packing")
+    ap.add_argument("--steps", type=int, default=220_000)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--mode", default="fused", choices=("fused", "parallel"))
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--precision", default="float64", choices=("float32", "float64"))
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.worker:
+        worker(a)
+        return
+    if len(a.trees) < 1:
+        ap.error("give at least one tree")
+    args = [f"--{k}={getattr(a, k)}" for k in ("kind", "steps", "repeats", "mode", "threads")]
+    args.append(f"--precision={a.precision}")
+    res: dict[str, list[float]] = {t: [] for t in a.trees}
+    for _ in range(a.rounds):
+        for t in a.trees:
+            env = dict(os.environ, PYTHONPATH=os.path.abspath(t))
+            out = subprocess.run(
+                [sys.executable, os.path.abspath(__file__), "--worker", *args],
+                env=env,
+                capture_output=True,
+                text=True,
+            )
+            if out.returncode:
+                raise SystemExit(f"{t}: worker failed:\n{out.stderr[-3000:]}")
+            res[t] += json.loads(out.stdout.strip().splitlines()[-1])["rates"]
+    base = statistics.median(res[a.trees[0]])
+    print(f"{a.kind}, {a.mode}, {a.threads} thread(s), {a.rounds} rounds x {a.repeats}")
+    for t in a.trees:
+        v = res[t]
+        m = statistics.median(v)
+        lo, hi = min(v) / 1e6, max(v) / 1e6
+        print(f"{t:40s} {m / 1e6:7.2f} ({lo:.2f}-{hi:.2f}) M/s  x{m / base:.3f}")
+
+
+if __name__ == "__main__":
+    main()
