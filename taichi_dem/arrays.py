@@ -12,9 +12,8 @@ and computes pairs of them with packed instructions); five-component records str
 - ``prop[i]`` = (radius, mass, 1/mass, 1/J, charge, material, 0, 0): m, kg, 1/kg,
   1/(kg m^2), C, the particle's material index (an integer, exact as a float);
 - contact tables are flat and slot-major: slot (layer, i, k) is ``(layer * cap + k) * n + i``
-  (``Partition.slot``), and each
-  slot's vector ``hist`` starts with the explicit active flag (0 or 1) followed by the history
-  slots the contact sub-models declared.
+  (``Partition.slot``), and each slot's vector ``hist`` starts with the explicit active flag
+  (0 or 1) followed by the history slots the contact sub-models declared.
 """
 
 X, Y, VX, VY, W = 0, 1, 2, 3, 4
