@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .arrays import N_KIN, N_PROP
+
 
 class ResourceError(RuntimeError):
     """The scene needs more memory than the machine has available."""
@@ -76,11 +78,11 @@ def estimate(scene: Any, n_slots: int = 3) -> MemoryEstimate:
     cap = scene.contact.capacity
     wcap = 4
     walls = len(scene.all_walls())
-    state = (8 + 2) * r + 2 * r * max(min(walls, 16), 1)  # kin, xref, first
+    state = (N_KIN + 2) * r + 2 * r * max(min(walls, 16), 1)  # kin, xref, first
     state += 2 * 4 + 2 * cap * (4 + n_slots * r)  # pair table, two layers
     state += (2 * 4 + 2 * wcap * (4 + n_slots * r)) if walls else 0
     guard = state if scene.simulation.guard else 0  # the snapshot the guard restores from
-    model = 8 * r  # prop
+    model = N_PROP * r  # prop
     scratch = 2 * 4
     host = 9 * 8 + 5 * 8 + 2 * 5 * 8  # particle arrays, model arrays, reading copies
     per = state + guard + model + scratch + host

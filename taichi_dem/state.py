@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
-from .arrays import N_KIN
+from .arrays import FX, N_KIN
 from .model import Model
 from .partition import F_FIELD_STALE, F_REBUILD, N_FLAGS
 from .runtime import numpy_real
@@ -80,7 +80,7 @@ class State:
 
     def kinematics(self, model: Model) -> np.ndarray:
         """(n, 5) float64: x, y (m, absolute), vx, vy (m/s), omega (rad/s)."""
-        k = self.kin.to_numpy()[:, :5].astype(np.float64)
+        k = self.kin.to_numpy()[:, :FX].astype(np.float64)  # the components before the sums
         if model.comps.partition.local:
             h = model.lattice
             g = self.org.to_numpy().astype(np.float64)
@@ -103,15 +103,15 @@ class State:
             g = np.floor(k[:, :2] / h).astype(np.int32)
             k[:, :2] -= g * h
         full = self.kin.to_numpy()  # the force sums stay as they are
-        full[:, :5] = k.astype(real)
+        full[:, :FX] = k.astype(real)
         self.kin.from_numpy(full)
         self.org.from_numpy(g)
         self.flags_set(F_FIELD_STALE, 1)  # fields kept between refreshes are of old positions
 
     def clear_forces(self) -> None:
-        """Zero the force and torque sums of every particle (kin[:, 5:8])."""
+        """Zero the force and torque sums of every particle (kin[:, FX:])."""
         full = self.kin.to_numpy()
-        full[:, 5:] = 0
+        full[:, FX:] = 0
         self.kin.from_numpy(full)
 
     def flags_set(self, index: int, value: int) -> None:
