@@ -87,8 +87,11 @@ def taichi_real(precision: str) -> object:
     return ti.f32 if precision == "float32" else ti.f64
 
 
+def threads_or_cores(threads: int | None) -> int:
+    """The CPU threads a runtime initialised with ``threads`` runs (None: all cores)."""
+    return int(threads) if threads is not None else (os.cpu_count() or 1)
+
+
 def cpu_threads() -> int:
-    """CPU threads the runtime may use (the configured count, else the machine's cores)."""
-    if _current is not None and _current[2] is not None:
-        return int(_current[2])
-    return os.cpu_count() or 1
+    """CPU threads the running runtime may use (before any runtime: the machine's cores)."""
+    return threads_or_cores(_current[2] if _current is not None else None)

@@ -13,7 +13,6 @@ simulation of that structure in the process.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,7 +29,7 @@ from .engine import Engine, engine_for
 from .generate import ParticleArrays, build_particles_and_rng
 from .integrate import BLOWUP_WALL
 from .model import Model, Structure, components, mass_and_inertia
-from .runtime import current_arch, current_precision, generation, init_taichi
+from .runtime import current_arch, current_precision, generation, init_taichi, threads_or_cores
 from .stability import stability_limit
 from .state import Capacity, Scratch, State
 from .walls import WallSet
@@ -116,8 +115,7 @@ def auto_layout(arch: str, n: int, threads: int | None) -> str:
     particles, and on one thread the fused layout is faster at every size."""
     if arch != "cpu":
         return "parallel"
-    n_threads = threads if threads is not None else (os.cpu_count() or 1)
-    return "parallel" if n_threads >= 2 and n >= PARALLEL_FROM else "fused"
+    return "parallel" if threads_or_cores(threads) >= 2 and n >= PARALLEL_FROM else "fused"
 
 
 class Simulation:

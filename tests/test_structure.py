@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -62,3 +63,23 @@ def test_second_simulation_of_the_same_structure_compiles_nothing():
 def test_modules_stay_small(module):
     """One module per concept, a few hundred lines: no module of the package over 600."""
     assert len(module.read_text().splitlines()) <= 600
+
+
+def test_auto_layout_picks_parallel_only_with_threads_and_particles_to_share(monkeypatch):
+    """``simulation.mode: auto`` follows the rule its schema help states: parallel on GPUs,
+    and on CPUs of 2+ threads from PARALLEL_FROM particles; fused otherwise. threads=None
+    means all cores, as it does for the runtime (init_taichi), so the machine's core count
+    decides then.
+
+    Reference: the help text of simulation.mode (config/scene.py) and init_taichi."""
+    from taichi_dem import simulation as S
+
+    big, small = S.PARALLEL_FROM, S.PARALLEL_FROM - 1
+    assert S.auto_layout("vulkan", 10, 1) == "parallel"
+    assert S.auto_layout("cpu", big, 2) == "parallel"
+    assert S.auto_layout("cpu", small, 8) == "fused"
+    assert S.auto_layout("cpu", 10 * big, 1) == "fused"
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    assert S.auto_layout("cpu", big, None) == "fused"
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    assert S.auto_layout("cpu", big, None) == "parallel"
