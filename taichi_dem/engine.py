@@ -22,6 +22,7 @@ of the sums (round-off).
 """
 
 import functools
+import inspect
 import warnings
 from typing import Any
 
@@ -574,7 +575,7 @@ def graph_args(kernel: Any) -> list[Any]:
     """The symbolic arguments of a compute graph that dispatches kernel: one per parameter,
     named and typed as in its signature (ndarrays by dtype and ndim, scalars by type)."""
     out = []
-    for a in kernel._primal.arguments:  # Taichi 1.7: the kernel's parameters
+    for a in inspect.signature(kernel).parameters.values():  # Taichi keeps the signature
         t = a.annotation
         if isinstance(t, ti.types.ndarray_type.NdarrayType):
             out.append(ti.graph.Arg(ti.graph.ArgKind.NDARRAY, a.name, dtype=t.dtype, ndim=t.ndim))
