@@ -25,6 +25,7 @@ from . import integrate
 from . import partition as P
 from .checks import check_friction, check_particles
 from .config import SceneConfig, SceneError, load_scene
+from .config.scene import PARALLEL_FROM
 from .engine import Engine, engine_for
 from .generate import ParticleArrays, build_particles_and_rng
 from .integrate import BLOWUP_WALL
@@ -101,12 +102,6 @@ def precision_warnings(scene: SceneConfig, lattice_m: float, r_min: float) -> li
         f"radius ({r_min:g} m): overlaps and slow moves of the small particles are not "
         "resolved; use simulation.precision: float64"
     ]
-
-
-#: particles from which the parallel layout on two or more CPU threads outruns one fused
-#: thread (benchmarks/bench.py beds and interleaved A/B on 2 cores, 2026-12-15: at 3e4 both
-#: 25-26 M particle-steps/s, at 5e4 30.0 against 25.4, at 1e5 21.0 against 14.9 settled)
-PARALLEL_FROM = 40_000
 
 
 def auto_layout(arch: str, n: int, threads: int | None) -> str:

@@ -19,6 +19,13 @@ def _image_width(v: int) -> str | None:
     return None if 16 <= v <= 16384 else "must be in [16, 16384] (pixels)"
 
 
+#: particles from which the parallel layout on two or more CPU threads outruns one fused
+#: thread, the rule of ``simulation.mode: auto`` (benchmarks/bench.py beds and interleaved A/B
+#: on 2 cores, 2026-12-15: at 3e4 both 25-26 M particle-steps/s, at 5e4 30.0 against 25.4, at
+#: 1e5 21.0 against 14.9 settled)
+PARALLEL_FROM = 40_000
+
+
 @dataclass
 class SimulationConfig:
     """Time stepping and numerics."""
@@ -50,7 +57,8 @@ class SimulationConfig:
         metadata=_meta(
             "kernel layout: 'fused' runs many steps per kernel launch on one thread (small "
             "scenes), 'parallel' one launch per step with parallel loops (large scenes), "
-            "'auto': parallel on GPUs and on CPUs of 2+ threads from 40,000 particles, else fused"
+            f"'auto': parallel on GPUs and on CPUs of 2+ threads from {PARALLEL_FROM:,} "
+            "particles, else fused"
         ),
     )
     guard: bool = field(
