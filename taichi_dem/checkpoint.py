@@ -28,8 +28,8 @@ from .generate import ParticleArrays
 
 FORMAT = 7  # 3: float32 positions in local frames (org + kin); 4: + fcache, 12 flags; 5: 13;
 #: 6: the force sums in kin (8 components) instead of a separate acc; 7: slot-major tables
-#: formats read: 2 (absolute positions, org taken as 0), 3 (its field cache taken as stale), 4
-#: (12 flags, padded), 5 (kin and acc joined), 6, 2-6 (tables reordered), 7
+#: formats read: 2-7. On reading, 2 gets org 0 (absolute positions), 2-3 a stale field cache,
+#: 2-4 their flags padded, 2-5 kin and acc joined, 2-6 their tables reordered
 READABLE = (2, 3, 4, 5, 6, 7)
 PATTERN = re.compile(r"checkpoint_(\d+)\.npz$")
 

@@ -25,8 +25,8 @@ BLOWUP_WALL = 2  # the centre went through a wall
 
 
 def init(state: Any) -> None:
-    """Prepare a state for stepping: zero force accumulators, request a table build."""
-    state.clear_forces()
+    """Prepare a state for stepping: request a table build. (The force sums in kin are zero
+    between steps: State.set_kinematics writes them so, and every step clears them.)"""
     state.flags_set(F_REBUILD, 1)
 
 

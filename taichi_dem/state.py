@@ -102,17 +102,11 @@ class State:
             h = model.lattice
             g = np.floor(k[:, :2] / h).astype(np.int32)
             k[:, :2] -= g * h
-        full = self.kin.to_numpy()  # the force sums stay as they are
-        full[:, :FX] = k.astype(real)
+        full: np.ndarray = np.zeros((len(k), N_KIN), real)  # force sums: zero between steps
+        full[:, :FX] = k
         self.kin.from_numpy(full)
         self.org.from_numpy(g)
         self.flags_set(F_FIELD_STALE, 1)  # fields kept between refreshes are of old positions
-
-    def clear_forces(self) -> None:
-        """Zero the force and torque sums of every particle (kin[:, FX:])."""
-        full = self.kin.to_numpy()
-        full[:, FX:] = 0
-        self.kin.from_numpy(full)
 
     def flags_set(self, index: int, value: int) -> None:
         self.flags[index] = value
