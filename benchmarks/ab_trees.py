@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
-import sys
-import time
+from pathlib import Path
+
+from trees import bed_simulation, cell, run_worker, step_rates
+
+HERE = Path(__file__).resolve()
 
 
 def worker(a: argparse.Namespace) -> None:
@@ -39,22 +40,12 @@ def worker(a: argparse.Namespace) -> None:
         sim = Simulation(root + "/configs/packing.yaml", threads=a.threads)
         warm = 160_000 if a.kind == "packsettled" else 1
     elif a.kind.startswith("bed"):
-        from taichi_dem.beds import bed_particles, bed_scene
-
-        p, width = bed_particles(int(a.kind[3:]), seed=0)
-        scene = bed_scene(width, a.precision)
-        scene["simulation"]["mode"] = a.mode
-        sim = Simulation(scene, particles=p, threads=a.threads)
+        sim = bed_simulation(int(a.kind[3:]), a.mode, a.threads, a.precision)
         warm = 200
     else:
         raise SystemExit(f"--kind {a.kind!r}; valid: packing, packsettled, bedN")
     sim.advance(warm)
-    rates = []
-    for _ in range(a.repeats):
-        t = time.perf_counter()
-        sim.advance(a.steps)
-        rates.append(sim.n * a.steps / (time.perf_counter() - t))
-    print(json.dumps({"rates": rates}))
+    print(json.dumps({"rates": step_rates(sim, a.steps, a.repeats)}))
 
 
 def main() -> None:
@@ -79,23 +70,12 @@ def main() -> None:
     res: dict[str, list[float]] = {t: [] for t in a.trees}
     for _ in range(a.rounds):
         for t in a.trees:
-            env = dict(os.environ, PYTHONPATH=os.path.abspath(t))
-            out = subprocess.run(
-                [sys.executable, os.path.abspath(__file__), "--worker", *args],
-                env=env,
-                capture_output=True,
-                text=True,
-            )
-            if out.returncode:
-                raise SystemExit(f"{t}: worker failed:\n{out.stderr[-3000:]}")
-            res[t] += json.loads(out.stdout.strip().splitlines()[-1])["rates"]
+            res[t] += run_worker(HERE, Path(t).resolve(), args)["rates"]
     base = statistics.median(res[a.trees[0]])
     print(f"{a.kind}, {a.mode}, {a.threads} thread(s), {a.rounds} rounds x {a.repeats}")
     for t in a.trees:
         v = res[t]
-        m = statistics.median(v)
-        lo, hi = min(v) / 1e6, max(v) / 1e6
-        print(f"{t:40s} {m / 1e6:7.2f} ({lo:.2f}-{hi:.2f}) M/s  x{m / base:.3f}")
+        print(f"{t:40s} {cell(v)} M/s  x{statistics.median(v) / base:.3f}")
 
 
 if __name__ == "__main__":

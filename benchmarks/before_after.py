@@ -37,10 +37,10 @@ import json
 import os
 import random
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
+
+from trees import bed_simulation, cell, run_worker, step_rates
 
 HERE = Path(__file__).resolve()
 ROOT = HERE.parent.parent
@@ -63,7 +63,6 @@ def _worker(args: argparse.Namespace) -> dict:
     if os.environ.get("TDEM_BENCH_IEEE") == "1":
         _force_ieee()
     from taichi_dem import Simulation
-    from taichi_dem.beds import bed_particles, bed_scene
 
     packing = str(ROOT / "configs" / "packing.yaml")
     out: dict = {}
@@ -93,17 +92,10 @@ def _worker(args: argparse.Namespace) -> dict:
         rates.append(s.n * 219_999 / (time.perf_counter() - t))
     out["packing"] = {"n": s.n, "rates": rates}
     if args.bed:
-        p, width = bed_particles(args.bed, seed=0)
         for mode, threads in (("fused", 1), ("parallel", None)):
-            scene = bed_scene(width, "float64")
-            scene["simulation"]["mode"] = mode
-            b = Simulation(scene, particles=p, threads=threads)
+            b = bed_simulation(args.bed, mode, threads)
             b.advance(args.warmup)
-            r = []
-            for _ in range(args.repeats):
-                t = time.perf_counter()
-                b.advance(args.steps)
-                r.append(b.n * args.steps / (time.perf_counter() - t))
+            r = step_rates(b, args.steps, args.repeats)
             d = b.diagnostics()
             out[f"bed_{mode}"] = {
                 "n": b.n,
@@ -117,20 +109,9 @@ def _worker(args: argparse.Namespace) -> dict:
 def _run_tree(
     tree: Path, args: argparse.Namespace, quick_only: bool = False, ieee: bool = False
 ) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(tree), TDEM_BENCH_IEEE="1" if ieee else "0")
-    cmd = [sys.executable, str(HERE), "--worker", "--repeats", "1"]
-    cmd += ["--bed", str(args.bed), "--warmup", str(args.warmup), "--steps", str(args.steps)]
-    if quick_only:
-        cmd.append("--quick-only")
-    r = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise SystemExit(f"{tree}: the worker failed:\n{r.stderr[-2000:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
-
-
-def _cell(rates: list[float]) -> str:
-    m = statistics.median(rates) / 1e6
-    return f"{m:.2f} ({min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f})"
+    argv = ["--repeats", "1", "--bed", str(args.bed), "--warmup", str(args.warmup)]
+    argv += ["--steps", str(args.steps)] + (["--quick-only"] if quick_only else [])
+    return run_worker(HERE, tree, argv, {"TDEM_BENCH_IEEE": "1" if ieee else "0"})
 
 
 def main() -> None:
@@ -187,7 +168,7 @@ def main() -> None:
         for nm in names:
             rates = res[nm][key]["rates"]
             ratio = "" if nm == "before" else f" (x{statistics.median(rates) / base:.2f})"
-            cells.append(_cell(rates) + ratio)
+            cells.append(cell(rates) + ratio)
         extra = ""
         if "contacts_per_particle" in res["after"][key]:
             cpp = " / ".join(f"{res[nm][key]['contacts_per_particle']:.2f}" for nm in names)
