@@ -41,11 +41,12 @@ def vulkan():
 def test_vulkan_matches_cpu(vulkan):
     """The parallel layout compiled to SPIR-V (Vulkan, float32) follows the CPU float32 run
     of a 200-particle hexagonal bed settling on its floor (pair and wall contacts with
-    history, table rebuilds) to 1e-6 m, and runs the toner field kernel to the same first
+    history, the table build) to 1e-6 m, and runs the toner field kernel to the same first
     landings within 0.5 um (1/8 of a toner radius; float32 arithmetic differs in rounding
-    between LLVM and SPIR-V). The scenes are small: the software Vulkan device of CI runs
-    ndarray kernels about 8x slower than fields, and the test checks the code path, not the
-    physics.
+    between LLVM and SPIR-V). The scenes are small and short: the software Vulkan device of
+    CI costs about 40 ms a step whatever the scene (one dispatch per loop), so the toner runs
+    at dt = 3e-8 s (inside its stability limit of 3.2e-8 s; 1,167 steps instead of 3,500),
+    and the test checks the code path, not the physics.
 
     Reference: the CPU (LLVM) float32 run of the same scenes.
     """
@@ -58,7 +59,7 @@ def test_vulkan_matches_cpu(vulkan):
         bed = bed_scene(width, "float32")
         bed["simulation"]["mode"] = "parallel"
         sim = Simulation(bed, arch=arch, particles=p)
-        sim.advance(600)
+        sim.advance(300)
         assert sim.arch == arch.replace("cpu", "x64")
         assert sim.diagnostics()["contacts"] > 150 and sim.rebuilds >= 1
         tn = Simulation(
@@ -68,6 +69,7 @@ def test_vulkan_matches_cpu(vulkan):
                 "simulation.precision=float32",
                 "forces.electrostatic.periods=null",
                 "simulation.end_time=3.5e-5",
+                "simulation.dt=3e-8",
                 "particles.0.count=12",
                 "particles.0.surface_y=2.5e-5",
             ],

@@ -188,8 +188,8 @@ def test_settled_bed_stays_at_rest():
 def test_identical_input_gives_identical_output():
     """Determinism on the CPU: two runs of the same scene (fused layout, the CPU default)
     give bit-identical states after 120,000 steps of a pour with thousands of collisions.
-    (The parallel layout sums forces with atomics in a thread-dependent order and is only
-    reproducible to round-off.)"""
+    (The parallel layout is checked the same way, against the fused one, in
+    test_contact_table.py.)"""
     over = ["simulation.end_time=0.3"]
     a = Simulation(ROOT / "configs/packing.yaml", overrides=over)
     b = Simulation(ROOT / "configs/packing.yaml", overrides=over)
