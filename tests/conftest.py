@@ -10,7 +10,7 @@ import pytest
 
 from taichi_dem.runtime import init_taichi
 
-#: what the environment promises (comma-separated: vulkan, xvfb, sweep); .ci/run sets it, so a
+#: what the environment promises (comma-separated: vulkan, xvfb, sweep, vtk); .ci/run sets it, so a
 #: test that needs one of them fails there instead of skipping
 REQUIRED = {w.strip() for w in os.environ.get("TAICHI_DEM_REQUIRE", "").split(",") if w.strip()}
 

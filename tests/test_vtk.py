@@ -18,6 +18,7 @@ from xml.etree import ElementTree as ET
 import meshio
 import numpy as np
 import pytest
+from conftest import skip_unless_required
 
 from taichi_dem import vtk as dv
 
@@ -27,10 +28,13 @@ try:
 except ImportError:
     vtkXMLUnstructuredGridReader = None
 
-needs_vtk = pytest.mark.skipif(
-    vtkXMLUnstructuredGridReader is None,
-    reason="vtk is not importable (optional reader; pip install vtk to run this test)",
-)
+
+
+@pytest.fixture
+def needs_vtk() -> None:
+    """Skip without vtk (an optional reader), or fail where TAICHI_DEM_REQUIRE names it (CI)."""
+    if vtkXMLUnstructuredGridReader is None:
+        skip_unless_required("vtk", 'vtk is not importable (pip install -e ".[vtk]")')
 
 
 def _particles(n: int = 7, seed: int = 1) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -282,7 +286,7 @@ def _vtk_read(path: Path):
     return reader.GetOutput()
 
 
-@needs_vtk
+@pytest.mark.usefixtures("needs_vtk")
 def test_vtk_reader_particles_contacts_and_empty(tmp_path: Path) -> None:
     """vtk's XMLUnstructuredGridReader reads the same arrays, cell types and connectivity."""
     x, y, arrays = _particles()
@@ -315,7 +319,7 @@ def test_vtk_reader_particles_contacts_and_empty(tmp_path: Path) -> None:
     assert ec.GetCellData().GetArray("fn").GetNumberOfTuples() == 0
 
 
-@needs_vtk
+@pytest.mark.usefixtures("needs_vtk")
 def test_vtk_tube_pipeline_keeps_each_contact_force(tmp_path: Path) -> None:
     """docs/paraview.md's contacts pipeline, in VTK: surface, cell-to-point data, tubes by force.
 
