@@ -29,7 +29,6 @@ except ImportError:
     vtkXMLUnstructuredGridReader = None
 
 
-
 @pytest.fixture
 def needs_vtk() -> None:
     """Skip without vtk (an optional reader), or fail where TAICHI_DEM_REQUIRE names it (CI)."""
