@@ -24,14 +24,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from trees import bed_simulation
+from trees import bed_simulation, run_worker
 
 HERE = Path(__file__).resolve()
 #: cachegrind's events, in the order of its --cache-sim=yes --branch-sim=yes output
@@ -84,28 +81,14 @@ def jit_counts(path: Path) -> dict[str, int]:
 
 
 def counted_run(tree: Path, steps: int, a: argparse.Namespace, out: Path) -> tuple[dict, int]:
-    cmd = [
-        "valgrind",
-        "--tool=cachegrind",
-        "--cache-sim=yes",
-        "--branch-sim=yes",
-        f"--I1={a.l1_kib * 1024},8,64",
-        f"--D1={a.l1_kib * 1024},8,64",
-        f"--LL={a.ll_kib * 1024},8,64",
-        f"--cachegrind-out-file={out}",
-        sys.executable,
-        str(HERE),
-        "--worker",
-        f"--bed={a.bed}",
-        f"--warmup={a.warmup}",
-        f"--steps={steps}",
-    ]
-    env = dict(os.environ, PYTHONPATH=str(tree))
-    r = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise SystemExit(f"{tree}: the counted run failed:\n{r.stderr[-3000:]}")
-    rebuilds = json.loads(r.stdout.strip().splitlines()[-1])["rebuilds"]
-    return jit_counts(out), rebuilds
+    """The JIT code's events of one worker run under cachegrind, and its rebuild count."""
+    valgrind = ["valgrind", "--tool=cachegrind", "--cache-sim=yes", "--branch-sim=yes"]
+    valgrind += [f"--{c}={kib * 1024},8,64" for c, kib in
+                 (("I1", a.l1_kib), ("D1", a.l1_kib), ("LL", a.ll_kib))]  # fmt: skip
+    valgrind.append(f"--cachegrind-out-file={out}")
+    argv = [f"--bed={a.bed}", f"--warmup={a.warmup}", f"--steps={steps}"]
+    res = run_worker(HERE, tree, argv, prefix=valgrind)
+    return jit_counts(out), int(res["rebuilds"])
 
 
 def main() -> None:
@@ -143,7 +126,8 @@ def main() -> None:
     print("| | " + " | ".join(str(t) for t in trees) + " |")
     print("|---|" + "---|" * len(trees))
     for e, name in ROWS:
-        cells = [f"{c[e]:.2f}" + (f" (x{c[e] / cols[0][e]:.2f})" if k and cols[0][e] else "")
+        base = cols[0][e]
+        cells = [f"{c[e]:.2f}" + (f" (x{c[e] / base:.2f})" if k and base >= 0.01 else "")
                  for k, c in enumerate(cols)]  # fmt: skip
         print(f"| {name} | " + " | ".join(cells) + " |")
 

@@ -19,11 +19,16 @@ from typing import Any
 
 
 def run_worker(
-    script: Path, tree: Path, argv: list[str], env: dict[str, str] | None = None
+    script: Path,
+    tree: Path,
+    argv: list[str],
+    env: dict[str, str] | None = None,
+    prefix: list[str] | None = None,
 ) -> dict[str, Any]:
-    """Run ``script --worker *argv`` on ``tree`` in a new process; its last stdout line (JSON)."""
+    """Run ``script --worker *argv`` on ``tree`` in a new process (under ``prefix``, a
+    command such as valgrind, when given); its last stdout line (JSON)."""
     full_env = dict(os.environ, PYTHONPATH=str(tree), **(env or {}))
-    cmd = [sys.executable, str(script), "--worker", *argv]
+    cmd = [*(prefix or []), sys.executable, str(script), "--worker", *argv]
     r = subprocess.run(cmd, env=full_env, cwd=tree, capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit(f"{tree}: the worker failed:\n{r.stderr[-3000:]}")
