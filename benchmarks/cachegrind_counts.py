@@ -45,12 +45,10 @@ ROWS = [
 
 
 def worker(a: argparse.Namespace) -> None:
-    try:  # the current engine: launches and snapshots by the wall clock, off from the start
-        import taichi_dem.simulation as simulation
+    import taichi_dem.simulation as simulation
 
+    if hasattr(simulation, "SNAPSHOT_SECONDS"):  # launches and snapshots by the wall clock
         simulation.SNAPSHOT_SECONDS = float("inf")  # one snapshot, at the first launch
-    except ImportError:
-        pass
     sim = bed_simulation(a.bed, "fused", 1)
     if hasattr(sim, "_launch_steps"):
         sim._launch_steps = 1 << 30  # one launch per advance call
