@@ -17,6 +17,16 @@ the pre-rewrite API):
 
 Prints per tree the median particle-steps/s of all repeats with min-max and the ratio to the
 first tree. Timing is wall clock on a shared machine: compare within one run.
+
+``--lockstep`` (for machines whose speed swings within seconds, as the shared ones here do:
+one tree's rate moved 12-19 M/s from one 100-step segment of the 1e5 bed to the next) keeps
+one process per tree for the whole run and takes ``--rounds x --repeats`` timed segments of
+``--steps`` steps in turn, A B, B A, A B, ... (:func:`trees.lockstep`): compared segments ran
+seconds apart, at the same point of the run (a bed that is still settling changes its load
+as it goes). It prints each tree's median rate and, per tree after the first, the median and
+range of its per-segment ratios to the first tree.
+
+    python benchmarks/ab_trees.py --lockstep --rounds 40 --kind bed100000 --steps 100 A B
 """
 
 from __future__ import annotations
@@ -26,7 +36,7 @@ import json
 import statistics
 from pathlib import Path
 
-from trees import bed_simulation, cell, run_worker, step_rates
+from trees import bed_simulation, cell, lockstep, ratio_cell, run_worker, serve, step_rates
 
 HERE = Path(__file__).resolve()
 
@@ -45,7 +55,10 @@ def worker(a: argparse.Namespace) -> None:
     else:
         raise SystemExit(f"--kind {a.kind!r}; valid: packing, packsettled, bedN")
     sim.advance(warm)
-    print(json.dumps({"rates": step_rates(sim, a.steps, a.repeats)}))
+    if a.lockstep:
+        serve(sim, a.steps)
+    else:
+        print(json.dumps({"rates": step_rates(sim, a.steps, a.repeats)}))
 
 
 def main() -> None:
@@ -58,6 +71,11 @@ def main() -> None:
     ap.add_argument("--mode", default="fused", choices=("fused", "parallel"))
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--precision", default="float64", choices=("float32", "float64"))
+    ap.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="one process per tree for the whole run, timed segments taken in turn",
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
@@ -67,6 +85,15 @@ def main() -> None:
         ap.error("give at least one tree")
     args = [f"--{k}={getattr(a, k)}" for k in ("kind", "steps", "repeats", "mode", "threads")]
     args.append(f"--precision={a.precision}")
+    if a.lockstep:
+        trees = [Path(t).resolve() for t in a.trees]
+        rates = lockstep(HERE, trees, args, a.rounds * a.repeats)
+        print(f"{a.kind}, {a.mode}, {a.threads} thread(s), lockstep, {len(rates)} segments "
+              f"of {a.steps} steps per tree")  # fmt: skip
+        for k, t in enumerate(a.trees):
+            ratio = f"  {ratio_cell(rates, k)} per segment" if k else ""
+            print(f"{t:40s} {cell([row[k] for row in rates])} M/s{ratio}")
+        return
     res: dict[str, list[float]] = {t: [] for t in a.trees}
     for _ in range(a.rounds):
         for t in a.trees:

@@ -13,6 +13,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -61,3 +62,72 @@ def cell(rates: list[float]) -> str:
     """'median (min-max)' of rates in M particle-steps/s."""
     m = statistics.median(rates) / 1e6
     return f"{m:.2f} ({min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f})"
+
+
+def serve(sim: Any, steps: int) -> None:
+    """Worker side of :func:`lockstep`: after set-up and warm-up, time one ``advance(steps)``
+    for every ``go`` line on stdin and answer with its particle-steps/s (JSON)."""
+    print(json.dumps({"ready": True}), flush=True)
+    for line in sys.stdin:
+        if line.strip() != "go":
+            break
+        t = time.perf_counter()
+        sim.advance(steps)
+        print(json.dumps({"rate": sim.n * steps / (time.perf_counter() - t)}), flush=True)
+
+
+def _answer(p: subprocess.Popen, key: str, tree: Path, log: Any) -> Any:
+    """The value of ``key`` in the next JSON line of a worker's stdout (Taichi's banner and
+    other lines skipped); stops with the worker's stderr if it exits first."""
+    assert p.stdout is not None
+    for line in p.stdout:
+        if line.startswith("{"):
+            return json.loads(line)[key]
+    p.wait()
+    log.seek(0)
+    raise SystemExit(f"{tree}: the worker failed:\n{log.read()[-3000:]}")
+
+
+def lockstep(script: Path, trees: list[Path], argv: list[str], rounds: int) -> list[list[float]]:
+    """Stepping rates of several trees taken in turn, for A/B runs on a noisy machine.
+
+    One worker process per tree (``script --worker --lockstep *argv``, ``PYTHONPATH=<tree>``)
+    sets up and warms up once and then waits; each round asks every worker in turn for one
+    timed segment (:func:`serve`), in reverse order every other round, so the segments that are
+    compared ran seconds apart, under the same load of the machine, at the same point of the
+    run. Returns ``rates[round][tree]``; only one worker steps at any moment."""
+    procs, logs = [], []
+    for tree in trees:
+        log = tempfile.TemporaryFile("w+")
+        cmd = [sys.executable, str(script), "--worker", "--lockstep", *argv]
+        env = dict(os.environ, PYTHONPATH=str(tree))
+        procs.append(subprocess.Popen(cmd, env=env, cwd=tree, stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, stderr=log, text=True))  # fmt: skip
+        logs.append(log)
+    try:
+        for p, tree, log in zip(procs, trees, logs):
+            _answer(p, "ready", tree, log)
+        out = []
+        for r in range(rounds):
+            row = [0.0] * len(trees)
+            order = range(len(trees)) if r % 2 == 0 else reversed(range(len(trees)))
+            for k in order:
+                assert procs[k].stdin is not None
+                procs[k].stdin.write("go\n")
+                procs[k].stdin.flush()
+                row[k] = _answer(procs[k], "rate", trees[k], logs[k])
+            out.append(row)
+        return out
+    finally:
+        for p in procs:
+            if p.stdin is not None:
+                p.stdin.close()
+            p.wait()
+        for log in logs:
+            log.close()
+
+
+def ratio_cell(rates: list[list[float]], k: int) -> str:
+    """'median (min-max)' of the per-round ratios of tree k to tree 0 (:func:`lockstep`)."""
+    r = [row[k] / row[0] for row in rates]
+    return f"x{statistics.median(r):.3f} ({min(r):.3f}-{max(r):.3f})"

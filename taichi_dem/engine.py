@@ -146,14 +146,15 @@ class Engine:
             for k in range(d.nbc[i]):
                 slot = part.slot(d, cap, 0, i, k)
                 j = d.nb[slot]
-                kj, pj = d.kin[j], d.prop[j]
-                dvec = part.sep(d, i, xi, j, ti.Vector([kj[0], kj[1]]))
+                # the partner's position and radius first, the rest for touching pairs only
+                dvec = part.sep(d, i, xi, j, ti.Vector([d.kin[j][0], d.kin[j][1]]))
                 dist = dvec.norm()
-                rj = pj[0]
+                rj = d.prop[j][0]
                 delta = ri + rj - dist  # Eq. 3
                 fv = ti.Vector([0.0, 0.0])
                 tj = 0.0 * ri
                 if delta > 0.0:
+                    kj, pj = d.kin[j], d.prop[j]
                     # rates (dv . d) / |d|, (d x dv) / |d|: off the chain through n (engine.md)
                     inv = 1.0 / dist
                     n = dvec * inv  # (cos a_ij, sin a_ij), Eq. 5
@@ -185,7 +186,7 @@ class Engine:
                     d.kin[j][ti.static(FX)] = kj[ti.static(FX)] - fv[0]
                     d.kin[j][ti.static(FY)] = kj[ti.static(FY)] - fv[1]
                     d.kin[j][ti.static(TQ)] = kj[ti.static(TQ)] + tj
-                else:
+                elif d.nbh[slot][ti.static(L.h_active)] != 0.0:  # released (Eq. 18)
                     d.nbh[slot] = ti.Vector.zero(real, n_slots)
             # no partner of this pass is i itself, so kin[i]'s sums are still those read above
             d.kin[i][ti.static(FX)] = ki[ti.static(FX)] + fi[0]
@@ -258,7 +259,7 @@ class Engine:
                     tq += -ri * fs
                     if ti.static(law.has_rolling):
                         tq += mr
-                else:
+                elif d.wlh[slot][ti.static(L.h_active)] != 0.0:  # released (Eq. 18)
                     d.wlh[slot] = ti.Vector.zero(real, n_slots)
             return fi, tq
 
