@@ -104,9 +104,8 @@ class Engine:
         n_prm, n_iprm = c.layout.n_params, c.layout.n_iparams
         cpu = current_arch() in ("x64", "arm64")
         # CPU loops run over SLOTS slots, each a contiguous share of the work items (tiles of a
-        # colour, particles), so that every thread gets an equal share however few the items;
-        # a slot's serial inner loop keeps array pointers and parameters in registers. GPUs:
-        # one work item per slot.
+        # colour, particles): every thread gets an equal share however few the items, and a
+        # slot's serial inner loop keeps pointers and parameters in registers. GPUs: one each.
         SLOTS = CPU_CHUNK * cpu_threads() if cpu else 0
 
         @ti.func
@@ -181,8 +180,7 @@ class Engine:
                     if ti.static(law.has_rolling):
                         ti_ += mr
                         tj -= mr
-                    # the partner's share: race-free, since tiles of one colour never share
-                    # a partner (Partition.pair_tile)
+                    # the partner's share: race-free (tiles of a colour share no partner: pair_tile)
                     d.kin[j][ti.static(FX)] = kj[ti.static(FX)] - fv[0]
                     d.kin[j][ti.static(FY)] = kj[ti.static(FY)] - fv[1]
                     d.kin[j][ti.static(TQ)] = kj[ti.static(TQ)] + tj
@@ -471,16 +469,18 @@ class Engine:
                 nwall = 0
                 wmax = 0.0 * ri
                 for k in range(d.nbc[i]):
-                    if d.nbh[part.slot(d, cap, 0, i, k)][0] != 0.0:
-                        j = d.nb[part.slot(d, cap, 0, i, k)]
+                    slot = part.slot(d, cap, 0, i, k)
+                    if d.nbh[slot][0] != 0.0:
+                        j = d.nb[slot]
                         rj = d.prop[j][0]
                         dv = part.sep(d, i, xi, j, part.pos(d, j))
                         npair += 1
                         wmax = ti.max(wmax, (ri + rj - dv.norm()) / ti.min(ri, rj))
                 if ti.static(has_walls):
                     for m in range(d.wlc[i]):
-                        if d.wlh[part.slot(d, wcap, 0, i, m)][0] != 0.0:
-                            kw = d.wl[part.slot(d, wcap, 0, i, m)]
+                        wslot = part.slot(d, wcap, 0, i, m)
+                        if d.wlh[wslot][0] != 0.0:
+                            kw = d.wl[wslot]
                             kind, a, b = part.wall_in_frame(d, i, kw)
                             gap, _n = W.wall_gap(kind, a, b, xi)
                             nwall += 1
