@@ -11,7 +11,9 @@ Roles, in the order they act within one step of a contact (Eqs. 6-22):
 Each contact slot carries an explicit active flag and a history vector whose slots the
 sub-models declare by name; a contact starts (active 0 -> 1) with fresh history when the
 surfaces first overlap, and is released (Eq. 18) when the normal sub-model says so (e_n <= 0) or
-the surfaces separate. Only the enabled roles are compiled (``ti.static``).
+the surfaces separate. A slot that is not active holds zeros only (release and start both
+write the zero vector; the engine relies on it and clears a slot only when it was active).
+Only the enabled roles are compiled (``ti.static``).
 """
 
 from dataclasses import dataclass
