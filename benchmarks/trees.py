@@ -19,6 +19,18 @@ from pathlib import Path
 from typing import Any
 
 
+def _worker_command(
+    script: Path,
+    tree: Path,
+    argv: list[str],
+    env: dict[str, str] | None = None,
+    prefix: list[str] | None = None,
+) -> tuple[list[str], dict[str, str]]:
+    """The command line and environment of ``script --worker *argv`` run on ``tree``."""
+    full_env = dict(os.environ, PYTHONPATH=str(tree), **(env or {}))
+    return [*(prefix or []), sys.executable, str(script), "--worker", *argv], full_env
+
+
 def run_worker(
     script: Path,
     tree: Path,
@@ -28,8 +40,7 @@ def run_worker(
 ) -> dict[str, Any]:
     """Run ``script --worker *argv`` on ``tree`` in a new process (under ``prefix``, a
     command such as valgrind, when given); its last stdout line (JSON)."""
-    full_env = dict(os.environ, PYTHONPATH=str(tree), **(env or {}))
-    cmd = [*(prefix or []), sys.executable, str(script), "--worker", *argv]
+    cmd, full_env = _worker_command(script, tree, argv, env, prefix)
     r = subprocess.run(cmd, env=full_env, cwd=tree, capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit(f"{tree}: the worker failed:\n{r.stderr[-3000:]}")
@@ -99,8 +110,7 @@ def lockstep(script: Path, trees: list[Path], argv: list[str], rounds: int) -> l
     procs, logs = [], []
     for tree in trees:
         log = tempfile.TemporaryFile("w+")
-        cmd = [sys.executable, str(script), "--worker", "--lockstep", *argv]
-        env = dict(os.environ, PYTHONPATH=str(tree))
+        cmd, env = _worker_command(script, tree, ["--lockstep", *argv])
         procs.append(subprocess.Popen(cmd, env=env, cwd=tree, stdin=subprocess.PIPE,
                                       stdout=subprocess.PIPE, stderr=log, text=True))  # fmt: skip
         logs.append(log)

@@ -25,7 +25,9 @@ for line in sys.stdin:
     n += 1
     with open(os.environ["LOG"], "a") as f:
         f.write(f"{tree} {n}\\n")
-    print(json.dumps({"rate": {"a": 10.0, "b": 5.0}[tree] * n}), flush=True)
+    # a rises and b falls from segment to segment: the median of the per-segment ratios
+    # (1.083) differs from the ratio of the medians (1.0), so a mispairing shows
+    print(json.dumps({"rate": 10.0 * (n if tree == "a" else 5 - n)}), flush=True)
 """
 
 
@@ -46,8 +48,9 @@ def test_segments_alternate_order_and_ratios_pair_them(tmp_path, monkeypatch):
     assert log.read_text().split("\n")[:-1] == [
         "a 1", "b 1", "b 2", "a 2", "a 3", "b 3", "b 4", "a 4",
     ]  # fmt: skip
-    assert rates == [[10.0, 5.0], [20.0, 10.0], [30.0, 15.0], [40.0, 20.0]]
-    assert ratio_cell(rates, 1) == "x0.500 (0.500-0.500)"
+    assert rates == [[10.0, 40.0], [20.0, 30.0], [30.0, 20.0], [40.0, 10.0]]
+    # per-segment ratios 4, 1.5, 0.667, 0.25: median (1.5 + 0.667) / 2
+    assert ratio_cell(rates, 1) == "x1.083 (0.250-4.000)"
 
 
 def test_a_failing_worker_is_named_with_its_error(tmp_path):
