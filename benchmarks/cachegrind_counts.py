@@ -6,8 +6,8 @@
 Wall-clock A/B runs on a shared machine move by 10-20 % (benchmarks/ab_trees.py); Valgrind's
 cachegrind counts the same run the same way whatever else the machine does. For each tree
 (``PYTHONPATH=<tree>``, this script with ``--worker``) it runs the hexagonal bed of
-``taichi_dem.beds.bed_particles`` (fused, one thread, float64) twice under cachegrind:
-``--warmup`` steps, then 0 or ``--steps`` more, and divides the difference by
+``taichi_dem.beds.bed_particles`` (fused or ``--mode parallel``, one thread, float64) twice
+under cachegrind: ``--warmup`` steps, then 0 or ``--steps`` more, and divides the difference by
 ``--steps x --bed`` particle-steps. Only the JIT code is counted (the functions Valgrind cannot
 name, ``???``: Taichi's kernels), so set-up, compilation and Python cancel out. Where the
 engine sizes its launches and takes its restore snapshots by the wall clock (which Valgrind
@@ -49,7 +49,7 @@ def worker(a: argparse.Namespace) -> None:
 
     if hasattr(simulation, "SNAPSHOT_SECONDS"):  # launches and snapshots by the wall clock
         simulation.SNAPSHOT_SECONDS = float("inf")  # one snapshot, at the first launch
-    sim = bed_simulation(a.bed, "fused", 1)
+    sim = bed_simulation(a.bed, a.mode, 1)
     if hasattr(sim, "_launch_steps"):
         sim._launch_steps = 1 << 30  # one launch per advance call
     sim.advance(a.warmup)
@@ -84,7 +84,7 @@ def counted_run(tree: Path, steps: int, a: argparse.Namespace, out: Path) -> tup
     valgrind += [f"--{c}={kib * 1024},8,64" for c, kib in
                  (("I1", a.l1_kib), ("D1", a.l1_kib), ("LL", a.ll_kib))]  # fmt: skip
     valgrind.append(f"--cachegrind-out-file={out}")
-    argv = [f"--bed={a.bed}", f"--warmup={a.warmup}", f"--steps={steps}"]
+    argv = [f"--bed={a.bed}", f"--mode={a.mode}", f"--warmup={a.warmup}", f"--steps={steps}"]
     res = run_worker(HERE, tree, argv, prefix=valgrind)
     return jit_counts(out), int(res["rebuilds"])
 
@@ -93,6 +93,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("trees", nargs="*", help="source trees (folders holding taichi_dem/)")
     ap.add_argument("--bed", type=int, default=100_000, help="particles")
+    ap.add_argument(
+        "--mode", default="fused", choices=("fused", "parallel"), help="layout (one thread)"
+    )
     ap.add_argument("--warmup", type=int, default=200)
     ap.add_argument("--steps", type=int, default=40, help="counted steps")
     ap.add_argument("--l1-kib", type=int, default=32)
@@ -119,8 +122,9 @@ def main() -> None:
             raise SystemExit(f"{t}: {r1 - r0} table rebuilds fall in the counted steps; "
                              "choose another --warmup or --steps")  # fmt: skip
         cols.append({e: (c1[e] - c0[e]) / per for e in c0})
-    print(f"# per particle-step: bed of {a.bed}, fused, float64, {a.steps} steps after "
-          f"{a.warmup}; L1 {a.l1_kib} KiB, last level {a.ll_kib} KiB (simulated)\n")  # fmt: skip
+    print(f"# per particle-step: bed of {a.bed}, {a.mode}, one thread, float64, "
+          f"{a.steps} steps after {a.warmup}; L1 {a.l1_kib} KiB, "
+          f"last level {a.ll_kib} KiB (simulated)\n")  # fmt: skip
     print("| | " + " | ".join(str(t) for t in trees) + " |")
     print("|---|" + "---|" * len(trees))
     for e, name in ROWS:
