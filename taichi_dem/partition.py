@@ -510,6 +510,20 @@ class Partition:
                 c = (bx % 2) * 2 + by % 2
                 d.tiles[d.tiles[4 + c] + d.tiles[c]] = t
                 d.tiles[c] = d.tiles[c] + 1
+        if tx >= nx:
+            # full-width tiles (strips): the particles of each strip, in index order, at the
+            # strip's own range of the sorted order (a strip's cells are consecutive there);
+            # the pair pass walks them as the fused layout does, in nearly sequential memory
+            # (cell by cell it would interleave the particle rows that share a cell row). The
+            # cells' fill pointers, spent after the scatter, serve as the strips' cursors.
+            n = d.iprm[ti.static(self.L.i_n)]
+            for b in range(nty):
+                d.cells[2 * stride + b] = d.cells[stride + b * TILE * nx]
+            for i in range(n):
+                b = d.pcell[i] // nx // TILE
+                p = d.cells[2 * stride + b]
+                d.pcell[2 * n + p] = i
+                d.cells[2 * stride + b] = p + 1
 
     @ti.func
     def tile_occupied(self, d: ti.template(), t, ntx, tx, nx, ny, stride):
@@ -530,7 +544,10 @@ class Partition:
     @ti.func
     def pair_tile(self, d: ti.template(), c, m, pair: ti.template()):
         """Call pair(d, i) for the particles of the m-th occupied tile of colour c, cell by
-        cell (row-major in the tile) and in each cell in sorted order."""
+        cell (row-major in the tile) and in each cell in sorted order.
+
+        The cells of one tile row are consecutive in the sorted order, so each row is one
+        contiguous range of it (a strip, whose rows are full width: one range in all)."""
         nx = d.iprm[ti.static(self.L.i_grid_nx)]
         ny = d.iprm[ti.static(self.L.i_grid_ny)]
         tx = d.iprm[ti.static(self.L.i_tile_x)]
@@ -539,10 +556,14 @@ class Partition:
         ntx, _nty = self.tiles(d)
         t = d.tiles[d.tiles[4 + c] + m]
         bx, by = t % ntx, t // ntx
-        for cy in range(by * TILE, ti.min((by + 1) * TILE, ny)):
-            for cx in range(bx * tx, ti.min((bx + 1) * tx, nx)):
-                cell = cy * nx + cx
-                for s_ in range(d.cells[stride + cell], d.cells[stride + cell + 1]):
+        cy0, cy1 = by * TILE, ti.min((by + 1) * TILE, ny)
+        if tx >= nx:  # a full-width tile (strip): its particles in index order (list_tiles)
+            for s_ in range(d.cells[stride + cy0 * nx], d.cells[stride + cy1 * nx]):
+                pair(d, d.pcell[2 * n + s_])
+        else:
+            x0, x1 = bx * tx, ti.min((bx + 1) * tx, nx)
+            for cy in range(cy0, cy1):
+                for s_ in range(d.cells[stride + cy * nx + x0], d.cells[stride + cy * nx + x1]):
                     pair(d, d.pcell[n + s_])
 
     # ------------------------------------------------------------------ serial rebuild

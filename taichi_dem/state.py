@@ -199,7 +199,7 @@ class Scratch:
         return cls(
             {
                 "cells": ti.ndarray(ti.i32, 3 * (model.grid.n_cells + 1)),
-                "pcell": ti.ndarray(ti.i32, 2 * n),
+                "pcell": ti.ndarray(ti.i32, 3 * n),
                 "tiles": ti.ndarray(ti.i32, 8 + model.grid.n_tiles),
                 "xr": ti.ndarray(tr, max(nr, 1)),
                 "xi": ti.ndarray(ti.i32, max(ni, 1)),
