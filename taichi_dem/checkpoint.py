@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from . import partition as P
+from . import tables
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays
 
@@ -102,7 +103,7 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray], Parti
         n = len(state["nbc"]) // 2
         for k, c in (("nb", "pairs"), ("nbh", "pairs"), ("wl", "walls"), ("wlh", "walls")):
             if k in state:
-                state[k] = P.slot_major(state[k], n, int(cap[c]))
+                state[k] = tables.slot_major(state[k], n, int(cap[c]))
     if "org" not in state and "kin" in state:
         # format 2: positions absolute, i.e. every particle in the frame at lattice point 0
         state["org"] = np.zeros((len(state["kin"]), 2), dtype=np.int32)

@@ -13,8 +13,9 @@ previous build, from which each rebuild carries the active flag and history of t
 persist, so history survives re-binning. Tables are rebuilt when a particle has moved more
 than half the skin since the last build (then no pair or wall can have come into contact
 unlisted). A list longer than its capacity sets an overflow flag in the kernel; the step is
-abandoned before any state changed and the host grows the table (:func:`grown`) and refills
-it from layer [1] (rebuild flag 2), or stops with a clear error past ``contact.max_capacity``.
+abandoned before any state changed and the host grows the table
+(:func:`taichi_dem.tables.grown`) and refills it from layer [1] (rebuild flag 2), or stops
+with a clear error past ``contact.max_capacity``.
 
 The parallel layout computes pair forces tile by tile (TILE x TILE cells) in four colours:
 tiles of one colour are a tile apart, so their particles' partners never coincide and all
@@ -24,7 +25,6 @@ tiles of a colour run in parallel without atomics, in a fixed order (determinist
 import math
 from dataclasses import dataclass, replace
 
-import numpy as np
 import taichi as ti
 
 from . import walls as W
@@ -590,28 +590,3 @@ class Partition:
         if d.flags[F_OVERFLOW] == 0:
             d.flags[F_REBUILD] = 0
             d.flags[F_REBUILDS] = d.flags[F_REBUILDS] + 1
-
-
-def grown(flat: np.ndarray, n: int, cap: int, new_cap: int) -> np.ndarray:
-    """A flat two-layer table (2 n cap slots, optionally vector-valued, slot-major) padded
-    with zeros to new_cap slots per particle (host side)."""
-    tail = flat.shape[1:]
-    old = flat.reshape((2, cap, n) + tail)
-    out = np.zeros((2, new_cap, n) + tail, dtype=flat.dtype)
-    out[:, :cap] = old
-    return out.reshape((2 * n * new_cap,) + tail)
-
-
-def current_layer(flat: np.ndarray, n: int, cap: int) -> np.ndarray:
-    """(n, cap, ...) view of layer 0 (the current lists) of a flat slot-major table (host)."""
-    tail = flat.shape[1:]
-    return np.swapaxes(flat[: cap * n].reshape((cap, n) + tail), 0, 1)
-
-
-def slot_major(flat: np.ndarray, n: int, cap: int) -> np.ndarray:
-    """A flat two-layer table of the particle-major order of checkpoint formats 2-6, slot
-    (layer n + i) cap + k, in this version's slot-major order (host side)."""
-    tail = flat.shape[1:]
-    return np.ascontiguousarray(
-        np.swapaxes(flat.reshape((2, n, cap) + tail), 1, 2).reshape(flat.shape)
-    )

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from . import integrate
+from . import integrate, tables
 from . import partition as P
 from .checks import check_friction, check_particles
 from .config import SceneConfig, SceneError, load_scene
@@ -346,10 +346,10 @@ class Simulation:
         n = self.n
         if kind == 1:
             for k in ("nb", "nbh"):
-                data[k] = P.grown(data[k], n, old.pairs, new)
+                data[k] = tables.grown(data[k], n, old.pairs, new)
         elif kind == 2:
             for k in ("wl", "wlh"):
-                data[k] = P.grown(data[k], n, old.walls, new)
+                data[k] = tables.grown(data[k], n, old.walls, new)
         fl = data["flags"]
         fl[P.F_OVERFLOW] = 0
         fl[P.F_OVERFLOW_COUNT] = 0
@@ -459,8 +459,8 @@ class Simulation:
         s = self.st
         cap = s.capacity.pairs if which == "nb" else s.capacity.walls
         cnt = getattr(s, which + "c").to_numpy()[: self.n]
-        part = P.current_layer(getattr(s, which).to_numpy(), self.n, cap)
-        hist = P.current_layer(getattr(s, which + "h").to_numpy(), self.n, cap)
+        part = tables.current_layer(getattr(s, which).to_numpy(), self.n, cap)
+        hist = tables.current_layer(getattr(s, which + "h").to_numpy(), self.n, cap)
         mask = (np.arange(cap)[None, :] < cnt[:, None]) & (hist[..., 0] != 0)
         return np.nonzero(mask)[0], part[mask], hist[mask].astype(np.float64)
 
