@@ -27,6 +27,10 @@ as it goes). It prints each tree's median rate and, per tree after the first, th
 range of its per-segment ratios to the first tree.
 
     python benchmarks/ab_trees.py --lockstep --rounds 40 --kind bed100000 --steps 100 A B
+
+With ``--lockstep`` a tree may carry its own layout, ``TREE@MODE:THREADS`` (for example
+``A@fused:1 B@parallel:2``: each engine's default layout for the 1e5 bed on this 2-core CPU,
+or one tree in two layouts); the others run ``--mode`` and ``--threads``.
 """
 
 from __future__ import annotations
@@ -86,8 +90,18 @@ def main() -> None:
     args = [f"--{k}={getattr(a, k)}" for k in ("kind", "steps", "repeats", "mode", "threads")]
     args.append(f"--precision={a.precision}")
     if a.lockstep:
-        trees = [Path(t).resolve() for t in a.trees]
-        rates = lockstep(HERE, trees, args, a.rounds * a.repeats)
+        trees, extra = [], []
+        for t in a.trees:
+            path, _, layout = t.partition("@")
+            trees.append(Path(path).resolve())
+            if layout:
+                mode, _, threads = layout.partition(":")
+                if mode not in ("fused", "parallel") or not threads.isdigit():
+                    ap.error(f"{t!r}: a layout is @MODE:THREADS, e.g. @parallel:2")
+                extra.append([f"--mode={mode}", f"--threads={threads}"])
+            else:
+                extra.append([])
+        rates = lockstep(HERE, trees, args, a.rounds * a.repeats, extra)
         print(f"{a.kind}, {a.mode}, {a.threads} thread(s), lockstep, {len(rates)} segments "
               f"of {a.steps} steps per tree")  # fmt: skip
         for k, t in enumerate(a.trees):

@@ -99,18 +99,27 @@ def _answer(p: subprocess.Popen, key: str, tree: Path, log: Any) -> Any:
     raise SystemExit(f"{tree}: the worker failed:\n{log.read()[-3000:]}")
 
 
-def lockstep(script: Path, trees: list[Path], argv: list[str], rounds: int) -> list[list[float]]:
+def lockstep(
+    script: Path,
+    trees: list[Path],
+    argv: list[str],
+    rounds: int,
+    extra: list[list[str]] | None = None,
+) -> list[list[float]]:
     """Stepping rates of several trees taken in turn, for A/B runs on a noisy machine.
 
     One worker process per tree (``script --worker --lockstep *argv``, ``PYTHONPATH=<tree>``)
     sets up and warms up once and then waits; each round asks every worker in turn for one
     timed segment (:func:`serve`), in reverse order every other round, so the segments that are
     compared ran seconds apart, under the same load of the machine, at the same point of the
-    run. Returns ``rates[round][tree]``; only one worker steps at any moment."""
+    run. ``extra[k]``: arguments for worker k only (after ``argv``; a tree may then appear
+    twice, in two layouts). Returns ``rates[round][tree]``; only one worker steps at any
+    moment."""
     procs, logs = [], []
-    for tree in trees:
+    for k, tree in enumerate(trees):
         log = tempfile.TemporaryFile("w+")
-        cmd, env = _worker_command(script, tree, ["--lockstep", *argv])
+        own = extra[k] if extra else []
+        cmd, env = _worker_command(script, tree, ["--lockstep", *argv, *own])
         procs.append(subprocess.Popen(cmd, env=env, cwd=tree, stdin=subprocess.PIPE,
                                       stdout=subprocess.PIPE, stderr=log, text=True))  # fmt: skip
         logs.append(log)

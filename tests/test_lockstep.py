@@ -58,3 +58,30 @@ def test_a_failing_worker_is_named_with_its_error(tmp_path):
     script.write_text(WORKER)
     with pytest.raises(SystemExit, match=r"broken: the worker failed:\nno such scene: broken"):
         lockstep(script, _trees(tmp_path, "broken"), [], rounds=1)
+
+
+ARGV_WORKER = """
+import json, os, sys
+with open(os.environ["LOG"], "a") as f:
+    f.write(" ".join(sys.argv[3:]) + "\\n")
+print(json.dumps({"ready": True}), flush=True)
+for line in sys.stdin:
+    print(json.dumps({"rate": 1.0}), flush=True)
+"""
+
+
+def test_one_tree_in_two_layouts_gets_each_workers_own_arguments(tmp_path, monkeypatch):
+    """Reference: lockstep's docstring (extra[k] follows argv, for worker k only): one tree
+    listed twice, as ``ab_trees.py A@fused:1 A@parallel:2`` does, runs two workers."""
+    script = tmp_path / "worker.py"
+    script.write_text(ARGV_WORKER)
+    log = tmp_path / "log"
+    monkeypatch.setenv("LOG", str(log))
+    (a,) = _trees(tmp_path, "a")
+    extra = [["--mode=fused", "--threads=1"], ["--mode=parallel", "--threads=2"]]
+    rates = lockstep(script, [a, a], ["--kind=bed10"], rounds=1, extra=extra)
+    assert rates == [[1.0, 1.0]]
+    assert sorted(log.read_text().splitlines()) == [
+        "--kind=bed10 --mode=fused --threads=1",
+        "--kind=bed10 --mode=parallel --threads=2",
+    ]
