@@ -102,7 +102,8 @@ def main() -> None:
             else:
                 extra.append([])
         rates = lockstep(HERE, trees, args, a.rounds * a.repeats, extra)
-        print(f"{a.kind}, {a.mode}, {a.threads} thread(s), lockstep, {len(rates)} segments "
+        layouts = "layouts as named" if any(extra) else f"{a.mode}, {a.threads} thread(s)"
+        print(f"{a.kind}, {layouts}, lockstep, {len(rates)} segments "
               f"of {a.steps} steps per tree")  # fmt: skip
         for k, t in enumerate(a.trees):
             ratio = f"  {ratio_cell(rates, k)} per segment" if k else ""
