@@ -543,11 +543,10 @@ class Partition:
 
     @ti.func
     def pair_tile(self, d: ti.template(), c, m, pair: ti.template()):
-        """Call pair(d, i) for the particles of the m-th occupied tile of colour c, cell by
-        cell (row-major in the tile) and in each cell in sorted order.
-
-        The cells of one tile row are consecutive in the sorted order, so each row is one
-        contiguous range of it (a strip, whose rows are full width: one range in all)."""
+        """Call pair(d, i) for the particles of the m-th occupied tile of colour c: in a
+        tile narrower than the grid cell by cell (row-major in the tile; a tile row's cells
+        are one contiguous range of the sorted order) and in each cell in sorted order; in
+        a full-width tile (a strip) in index order, from the list of list_tiles."""
         nx = d.iprm[ti.static(self.L.i_grid_nx)]
         ny = d.iprm[ti.static(self.L.i_grid_ny)]
         tx = d.iprm[ti.static(self.L.i_tile_x)]
