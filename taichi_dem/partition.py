@@ -510,7 +510,7 @@ class Partition:
                 c = (bx % 2) * 2 + by % 2
                 d.tiles[d.tiles[4 + c] + d.tiles[c]] = t
                 d.tiles[c] = d.tiles[c] + 1
-        if tx >= nx:
+        if self.full_width(d):
             # full-width tiles (strips): the particles of each strip, in index order, at the
             # strip's own range of the sorted order (a strip's cells are consecutive there);
             # the pair pass walks them as the fused layout does, in nearly sequential memory
@@ -537,6 +537,11 @@ class Partition:
         return found
 
     @ti.func
+    def full_width(self, d: ti.template()):
+        """Whether each tile spans the grid's width (strips; host side: :func:`colours`)."""
+        return d.iprm[ti.static(self.L.i_tile_x)] >= d.iprm[ti.static(self.L.i_grid_nx)]
+
+    @ti.func
     def colour_count(self, d: ti.template(), c):
         """Number of occupied tiles of colour c (0..3)."""
         return d.tiles[c]
@@ -556,7 +561,7 @@ class Partition:
         t = d.tiles[d.tiles[4 + c] + m]
         bx, by = t % ntx, t // ntx
         cy0, cy1 = by * TILE, ti.min((by + 1) * TILE, ny)
-        if tx >= nx:  # a full-width tile (strip): its particles in index order (list_tiles)
+        if self.full_width(d):  # a strip: its particles in index order (list_tiles)
             for s_ in range(d.cells[stride + cy0 * nx], d.cells[stride + cy1 * nx]):
                 pair(d, d.pcell[2 * n + s_])
         else:
