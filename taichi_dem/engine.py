@@ -22,17 +22,16 @@ of the sums (round-off).
 """
 
 import functools
-import inspect
 import warnings
 from typing import Any
 
 import taichi as ti
 
 from . import walls as W
-from .arrays import FX, FY, MATERIAL, N_KIN, N_PROP, TQ
+from .arrays import FX, FY, MATERIAL, N_KIN, N_PROP, N_QMAT, TQ
 from .model import Model, Structure, components
 from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS
-from .runtime import cpu_threads, current_arch, generation
+from .runtime import cpu_threads, current_arch, generation, graph_args
 from .state import Scratch, State
 
 # Kernels pass their array arguments to the component funcs as one bundle object, built by a
@@ -48,7 +47,7 @@ CPU_CHUNK = 512
 
 ARGS = (
     "kin", "org", "xref", "first", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "flags", "fvals",
-    "fcache", "prop", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
+    "fcache", "prop", "qmat", "tab", "wall_geom", "wall_info", "prm", "iprm", "aux",
     "cells", "pcell", "tiles", "xr", "xi", "xv",
 )  # fmt: skip
 
@@ -66,7 +65,8 @@ class Engine:
         def vec(n: int, dtype: Any = real, ndim: int = 1) -> Any:
             return nd(dtype=ti.types.vector(n, dtype), ndim=ndim)
 
-        KIN, PROP, V2, V22, W4 = vec(N_KIN), vec(N_PROP), vec(2), vec(2, ndim=2), vec(4)
+        KIN, PROP, QM = vec(N_KIN), vec(N_PROP), vec(N_QMAT)
+        V2, V22, W4 = vec(2), vec(2, ndim=2), vec(4)
         H1 = vec(c.n_slots)
         WI = vec(4, ti.i32)
         IV2 = vec(2, ti.i32)
@@ -77,7 +77,7 @@ class Engine:
         L = c.ns
         rotation = s.contact.rotation
         has_walls = s.has_walls
-        s_colours = s.colours
+        s_colours, mixed = s.colours, s.mixed_materials
         n_col = c.n_columns
         n_slots = c.n_slots
         # one contact's geometry and identity: the relative rates du_n / dt, du_s / dt (m/s,
@@ -93,6 +93,10 @@ class Engine:
             d = Data()
             d.__dict__.update(arrays)
             return d
+
+        def pack(*arrays: Any) -> Any:
+            """The bundle of a step kernel's array arguments, given in the order of ARGS."""
+            return bundle(**dict(zip(ARGS, arrays)))
 
         def with_params(d: Any, prm: Any, iprm: Any) -> Any:
             """The bundle with the runtime parameters as local values (kept in registers)."""
@@ -130,6 +134,14 @@ class Engine:
             return d.flags[F_OVERFLOW] == 0 and d.flags[F_BLOWUP] == 0
 
         @ti.func
+        def material(d: ti.template(), i):
+            """Particle i's material index (compiled as a runtime constant when all share one)."""
+            m = d.iprm[ti.static(L.i_particle_material)]
+            if ti.static(mixed):
+                m = ti.cast(d.qmat[i][ti.static(MATERIAL)], ti.i32)
+            return m
+
+        @ti.func
         def pair_pass(d: ti.template(), i):
             """Voigt contacts of particle i with its listed j > i (Eqs. 3-22)."""
             dt = d.prm[ti.static(L.p_dt)]
@@ -139,7 +151,7 @@ class Engine:
             xi = ti.Vector([ki[0], ki[1]])
             vi = ti.Vector([ki[2], ki[3]])
             wi, ri, mi = ki[4], pi[0], pi[1]
-            mat_i = ti.cast(pi[ti.static(MATERIAL)], ti.i32)
+            mat_i = material(d, i)
             fi = ti.Vector([0.0, 0.0])
             ti_ = 0.0 * ri
             for k in range(d.nbc[i]):
@@ -168,7 +180,7 @@ class Engine:
                     g = Geom(
                         delta=delta, vn=vn, vs=vs, wr=wi - wj, r_star=ri * rj / (ri + rj),
                         m_star=mi * mj / (mi + mj), dt=dt, kind=0,
-                        row=(mat_i * nm + ti.cast(pj[ti.static(MATERIAL)], ti.i32)) * n_col,
+                        row=(mat_i * nm + material(d, j)) * n_col,
                         i=i, j=j,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.nbh[slot], g)
@@ -248,7 +260,7 @@ class Engine:
                             d.first[i, info[2]] = ti.Vector([time, xa[0]])
                     g = Geom(
                         delta=delta, vn=vn, vs=vs, wr=wi, r_star=ri, m_star=pi[1], dt=dt, kind=1,
-                        row=((nm + ti.cast(pi[ti.static(MATERIAL)], ti.i32)) * nm + info[1])
+                        row=((nm + material(d, i)) * nm + info[1])
                         * n_col, i=i, j=-1,
                     )  # fmt: skip
                     h, fn, fs, mr = law.update(d, d.wlh[slot], g)
@@ -379,17 +391,15 @@ class Engine:
             nsteps: ti.i32, step0: ti.i64,
             kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, qmat: QM, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ) -> ti.i32:  # fmt: skip
             """Advance up to nsteps steps on one thread; returns the steps completed."""
             return fused_body(
-                bundle(
-                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop,
-                    tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
-                    aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
+                pack(
+                    kin, org, xref, first, nbc, nb, nbh, wlc, wl, wlh, flags, fvals, fcache,
+                    prop, qmat, tab, wall_geom, wall_info, prm, iprm, aux, cells, pcell, tiles,
+                    xr, xi, xv,
                 ),
                 nsteps,
                 step0,
@@ -399,17 +409,15 @@ class Engine:
         def rebuild_parallel(
             kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, qmat: QM, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
             """Rebuild the tables with parallel loops (see rebuild_body)."""
             rebuild_body(
-                bundle(
-                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop,
-                    tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
-                    aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
+                pack(
+                    kin, org, xref, first, nbc, nb, nbh, wlc, wl, wlh, flags, fvals, fcache,
+                    prop, qmat, tab, wall_geom, wall_info, prm, iprm, aux, cells, pcell, tiles,
+                    xr, xi, xv,
                 )
             )  # fmt: skip
 
@@ -417,17 +425,15 @@ class Engine:
         def cells_from_xref(
             kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, qmat: QM, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
             """The cell lists of the last table build (after a state was restored)."""
             part.cells_of_last_build(
-                bundle(
-                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop,
-                    tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
-                    aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
+                pack(
+                    kin, org, xref, first, nbc, nb, nbh, wlc, wl, wlh, flags, fvals, fcache,
+                    prop, qmat, tab, wall_geom, wall_info, prm, iprm, aux, cells, pcell, tiles,
+                    xr, xi, xv,
                 )
             )  # fmt: skip
 
@@ -436,17 +442,15 @@ class Engine:
             step: ti.i64, s: ti.i32,
             kin: KIN, org: IV2, xref: V2, first: V22, nbc: I1, nb: I1, nbh: H1,
             wlc: I1, wl: I1, wlh: H1, flags: I1, fvals: R1, fcache: V2,
-            prop: PROP, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
+            prop: PROP, qmat: QM, tab: R1, wall_geom: W4, wall_info: WI, prm: R1, iprm: I1,
             aux: R1, cells: I1, pcell: I1, tiles: I1, xr: R1, xi: I1, xv: V2,
         ):  # fmt: skip
             """One step (after any due rebuild) with parallel loops; see parallel_body."""
             parallel_body(
-                bundle(
-                    kin=kin, org=org, xref=xref, first=first, nbc=nbc, nb=nb, nbh=nbh,
-                    wlc=wlc, wl=wl, wlh=wlh, flags=flags, fvals=fvals, fcache=fcache,
-                    prop=prop,
-                    tab=tab, wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
-                    aux=aux, cells=cells, pcell=pcell, tiles=tiles, xr=xr, xi=xi, xv=xv,
+                pack(
+                    kin, org, xref, first, nbc, nb, nbh, wlc, wl, wlh, flags, fvals, fcache,
+                    prop, qmat, tab, wall_geom, wall_info, prm, iprm, aux, cells, pcell, tiles,
+                    xr, xi, xv,
                 ),
                 step,
                 s,
@@ -570,19 +574,6 @@ class Engine:
             done += 1
             rebuild = status == 3
         return done
-
-
-def graph_args(kernel: Any) -> list[Any]:
-    """The symbolic arguments of a compute graph that dispatches kernel: one per parameter,
-    named and typed as in its signature (ndarrays by dtype and ndim, scalars by type)."""
-    out = []
-    for a in inspect.signature(kernel).parameters.values():  # Taichi keeps the signature
-        t = a.annotation
-        if isinstance(t, ti.types.ndarray_type.NdarrayType):
-            out.append(ti.graph.Arg(ti.graph.ArgKind.NDARRAY, a.name, dtype=t.dtype, ndim=t.ndim))
-        else:
-            out.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, a.name, t))
-    return out
 
 
 @functools.lru_cache(maxsize=64)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
-from .arrays import CHARGE, INV_INERTIA, INV_MASS, MASS, MATERIAL, N_PROP, RADIUS
+from .arrays import CHARGE, INV_INERTIA, INV_MASS, MASS, MATERIAL, N_PROP, N_QMAT, RADIUS
 from .config import SceneConfig
 from .contact import REGISTRY as CONTACT_REGISTRY
 from .contact import ContactModel, ContactSpec, MaterialPair, contact_spec
@@ -38,7 +38,8 @@ CORE_PARAMS = (
     "lattice_inv",
 )  # fmt: skip
 CORE_IPARAMS = (
-    "grid_nx", "grid_ny", "tile_x", "n_materials", "n", "n_walls", "cap_pairs", "cap_walls"
+    "grid_nx", "grid_ny", "tile_x", "n_materials", "n", "n_walls", "cap_pairs", "cap_walls",
+    "particle_material",
 )  # fmt: skip
 
 
@@ -56,9 +57,19 @@ class Structure:
     #: colour passes of the parallel layout's pair loop: 4 (tiles) or 2 (full-width strips);
     #: each pass is one parallel task, which costs about 0.1 ms to start on a CPU
     colours: int = 4
+    #: particles of more than one material: the contact law reads each particle's material
+    #: from ``qmat``; otherwise it is the runtime value ``particle_material`` (arrays.py)
+    mixed_materials: bool = False
 
     @classmethod
-    def of(cls, scene: SceneConfig, layout: str, n_walls: int, colours: int = 4) -> Structure:
+    def of(
+        cls,
+        scene: SceneConfig,
+        layout: str,
+        n_walls: int,
+        colours: int = 4,
+        mixed_materials: bool = False,
+    ) -> Structure:
         return cls(
             precision=scene.simulation.precision,
             layout=layout,
@@ -68,6 +79,7 @@ class Structure:
             contact=contact_spec(scene),
             body_forces=body_force_spec(scene),
             colours=colours,
+            mixed_materials=mixed_materials,
         )
 
 
@@ -199,6 +211,7 @@ class Model:
             "n_materials": nm,
             "n": particles.n,
             "n_walls": walls.n,
+            "particle_material": int(particles.material[0]) if particles.n else 0,
         }
         aux_blocks = []
         offset = 0
@@ -263,11 +276,13 @@ class Model:
             info[: self.walls.n, 2] = self.walls.track
             info[: self.walls.n, 3] = self.walls.group
         prop = np.zeros((len(p.radius), N_PROP))
-        prop[:, RADIUS], prop[:, MASS], prop[:, CHARGE] = p.radius, self.mass, self.charge
+        prop[:, RADIUS], prop[:, MASS] = p.radius, self.mass
         prop[:, INV_MASS], prop[:, INV_INERTIA] = 1.0 / self.mass, 1.0 / self.inertia
-        prop[:, MATERIAL] = p.material  # an index, exact as a float
+        qmat = np.zeros((len(p.radius), N_QMAT))
+        qmat[:, CHARGE], qmat[:, MATERIAL] = self.charge, p.material  # an index, exact
         self.dev = {
             "prop": vec(prop),
+            "qmat": vec(qmat),
             "tab": arr(self.table.ravel()),
             "wall_geom": vec(geom),
             "wall_info": ivec(info),

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .arrays import N_KIN, N_PROP
+from .arrays import N_KIN, N_PROP, N_QMAT
 
 
 class ResourceError(RuntimeError):
@@ -82,7 +82,7 @@ def estimate(scene: Any, n_slots: int = 3) -> MemoryEstimate:
     state += 2 * 4 + 2 * cap * (4 + n_slots * r)  # pair table, two layers
     state += (2 * 4 + 2 * wcap * (4 + n_slots * r)) if walls else 0
     guard = state if scene.simulation.guard else 0  # the snapshot the guard restores from
-    model = N_PROP * r  # prop
+    model = (N_PROP + N_QMAT) * r  # prop, qmat
     scratch = 3 * 4  # pcell: cell of each particle, sorted order, strips' index order
     host = 9 * 8 + 5 * 8 + 2 * 5 * 8  # particle arrays, model arrays, reading copies
     per = state + guard + model + scratch + host

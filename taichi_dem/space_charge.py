@@ -43,7 +43,7 @@ per metre of x; ``M = 0`` is a plain cut-off pair sum (error bound with ``M = 0`
 The stages are ``@ti.func`` (``sc_bin``, ``sc_tabulate``, ``sc_far_sums``, ``sc_near_pairs``,
 ``sc_field``; ``sc_stages`` calls them in order) whose loops are parallel tasks when called at
 the top level of a kernel.  They work on a bundle ``d`` of arrays (the engine's, see
-``taichi_dem.forces.space_charge``): positions ``d.kin[i][0:2]`` [m], charges ``d.prop``,
+``taichi_dem.forces.space_charge``): positions ``d.kin[i][0:2]`` [m], charges ``d.qmat``,
 runtime scalars ``d.prm`` / ``d.iprm`` and three flat scratch arrays ``d.xr`` (real),
 ``d.xi`` (i32), ``d.xv`` (vec2), read at the indices of a static namespace ``ix``
 (``SpaceChargeIndex``): every loop bound and offset is read from ``d.iprm`` inside its own
@@ -122,8 +122,8 @@ def SpaceChargeIndex(  # noqa: N802
     [m]; ``ymin`` [m]: clamp; ``self``: factor of the own image field, 1 or 0;
     ``inv_depth`` [1/m]), ``i_<name>`` in ``d.iprm`` for INT_PARAMS (particles, bins, bins per
     cut-off, modes, symmetric near pairs, offsets of this field's blocks in xr, xi, xv).
-    ``lam_col``: the line charge is ``d.prop[i][lam_col] * inv_depth`` (``lam = q / D``), or
-    ``d.prop[i]`` itself for ``lam_col = -1``. ``part``: the engine's Partition when positions
+    ``lam_col``: the line charge is ``d.qmat[i][lam_col] * inv_depth`` (``lam = q / D``), or
+    ``d.qmat[i]`` itself for ``lam_col = -1``. ``part``: the engine's Partition when positions
     are in local frames (``d.kin`` relative to ``d.org``; its ``absolute`` gives metres), None
     when ``d.kin`` holds absolute positions (standalone, float64 engine). ``gate``: index in
     ``d.flags`` of the engine's evaluate-this-step flag (``refresh_every``), -1: always."""
@@ -202,7 +202,7 @@ def space_charge_kernel(
     scratch arrays (``scratch_sizes``), ``prm``, ``iprm`` the runtime scalars in the order of
     REAL_PARAMS and INT_PARAMS."""
     sc_stages(
-        _bundle(kin=pos, prop=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, fcache=out), _STANDALONE
+        _bundle(kin=pos, qmat=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, fcache=out), _STANDALONE
     )
 
 

@@ -103,9 +103,9 @@ def _lam(d: ti.template(), ix: ti.template(), i):
     """Line charge ``lambda_i = q_i / D`` [C/m]."""
     lam = 0.0
     if ti.static(ix.lam_col < 0):
-        lam = d.prop[i]
+        lam = d.qmat[i]
     else:
-        lam = d.prop[i][ti.static(ix.lam_col)] * _rp(d, ix, "inv_depth")
+        lam = d.qmat[i][ti.static(ix.lam_col)] * _rp(d, ix, "inv_depth")
     return lam
 
 

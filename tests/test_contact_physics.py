@@ -269,6 +269,42 @@ def test_wall_material_sets_stiffness():
     assert R - sim.state()["y"][0] == pytest.approx(d_eq, rel=1e-3)
 
 
+STEEL = {"youngs_modulus": 2.0e11, "poisson_ratio": 0.3, "density": 7800.0}
+
+
+@pytest.mark.parametrize("top", ["glass", "steel"])
+def test_pair_and_wall_materials_set_the_stack_overlaps(top):
+    """A sphere of material top resting on a glass sphere on a floor, under gravity: each
+    contact settles at the Hertz overlap of its own material pair (Eq. 28), delta = (3 F /
+    (4 E* sqrt(R*)))^(2/3), with F = m_top g and R* = r / 2 between the spheres, F = (m_glass
+    + m_top) g and R* = r on the floor. The wall material is listed first, so the particles'
+    material indices are not 0: glass on glass is the one-material structure (the index a
+    runtime value), glass under steel the mixed one (each particle's index read per contact).
+
+    Reference: Hertz force (4/3) E* sqrt(R*) delta^1.5 balancing the weight above a contact.
+    """
+    g = 9.81
+    mats = {"wall": dict(WALL), "glass": dict(GLASS), "steel": dict(STEEL)}
+    m_top = 4.0 / 3.0 * math.pi * R**3 * mats[top]["density"]
+    e_pair = effective_modulus(4.9e9, 0.23, mats[top]["youngs_modulus"], mats[top]["poisson_ratio"])
+    e_wall = effective_modulus(4.9e9, 0.23, WALL["youngs_modulus"], WALL["poisson_ratio"])
+    d_pair = (3 * m_top * g / (4 * e_pair * math.sqrt(R / 2))) ** (2 / 3)
+    d_wall = (3 * (M + m_top) * g / (4 * e_wall * math.sqrt(R))) ** (2 / 3)
+    groups = [
+        {"kind": "list", "material": "glass", "items": [{"x": 0.0, "y": R, "radius": R}]},
+        {"kind": "list", "material": top, "items": [{"x": 0.0, "y": 3 * R, "radius": R}]},
+    ]
+    friction = {"glass/glass": 0.2, "glass/wall": 0.2, f"glass/{top}": 0.2, f"{top}/wall": 0.2}
+    s = scene([], 1.5e-6, 1, walls=[FLOOR], forces={"gravity": [0.0, -g]}, friction=friction)
+    s.update(materials=mats, particles=groups)
+    sim = Simulation(s)
+    assert sim.structure.mixed_materials == (top != "glass")
+    sim.advance(50000)
+    y = sim.state()["y"]
+    assert R - y[0] == pytest.approx(d_wall, rel=1e-3)
+    assert 2 * R - (y[1] - y[0]) == pytest.approx(d_pair, rel=1e-3)
+
+
 def test_segment_wall_contact():
     """A segment wall acts like a plane along its length and ends at its endpoints: a sphere
     dropped onto a tilted segment (30 deg, frictionless) slides off its lower end with the

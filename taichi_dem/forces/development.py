@@ -13,6 +13,7 @@ import taichi as ti
 
 from .. import electrostatics as es
 from .. import field_kernels as fk
+from ..arrays import CHARGE
 from .base import BodyForce
 
 
@@ -73,7 +74,7 @@ class DevelopmentField(BodyForce):
 
     @ti.func
     def force(self, d: ti.template(), i, k, p, time):
-        """q E in N (Eq. 38; k = kin[i], p = prop[i]: charge at index 4)."""
+        """q E in N (Eq. 38; k = kin[i], the charge q in qmat[i])."""
         e = fk.field_series(
             d.aux,
             d.iprm[ti.static(self.L.i_aux_field)],
@@ -86,4 +87,4 @@ class DevelopmentField(BodyForce):
             self.voltage(d, time),
             ti.static(self.variant == "recurrence"),
         )
-        return p[4] * e
+        return d.qmat[i][ti.static(CHARGE)] * e

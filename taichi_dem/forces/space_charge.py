@@ -140,8 +140,8 @@ class SpaceCharge(BodyForce):
 
     @ti.func
     def force(self, d: ti.template(), i, k, p, time):
-        """q E_sc in N (p = prop[i]: charge at index 4; E_sc from prepare)."""
-        return p[4] * d.fcache[i]
+        """q E_sc in N (the charge q in qmat[i]; E_sc from prepare)."""
+        return d.qmat[i][ti.static(CHARGE)] * d.fcache[i]
 
 
 def describe(scene: Any) -> dict[str, Any]:
