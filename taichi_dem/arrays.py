@@ -21,6 +21,18 @@ pairs of them with packed instructions); five-component records straddle lines:
   (0 or 1) followed by the history slots the contact sub-models declared.
 """
 
+from typing import Any
+
+
+class Bundle:
+    """The arrays a kernel hands to its ``@ti.func`` pieces, as attributes (built by a plain
+    Python call at compile time); ``real``: the float type, which some pieces branch on."""
+
+    def __init__(self, real: Any = None, **arrays: Any) -> None:
+        self.real = real
+        self.__dict__.update(arrays)
+
+
 X, Y, VX, VY, W = 0, 1, 2, 3, 4
 FX, FY, TQ = 5, 6, 7
 N_KIN = 8

@@ -28,9 +28,10 @@ from typing import Any
 import taichi as ti
 
 from . import walls as W
-from .arrays import FX, FY, MATERIAL, N_KIN, N_PROP, N_QMAT, TQ
+from .arrays import FX, FY, MATERIAL, N_KIN, N_PROP, N_QMAT, TQ, Bundle
+from .contact_counts import contact_counts_kernel
 from .model import Model, Structure, components
-from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS
+from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS, V_SKIN_LEFT
 from .runtime import cpu_threads, current_arch, generation, graph_args
 from .state import Scratch, State
 
@@ -87,23 +88,14 @@ class Engine:
             delta=real, vn=real, vs=real, wr=real, r_star=real, m_star=real, dt=real,
             kind=ti.i32, row=ti.i32, i=ti.i32, j=ti.i32,
         )  # fmt: skip
-        Data = type("Data", (), {"real": real})
-
-        def bundle(**arrays: Any) -> Any:
-            d = Data()
-            d.__dict__.update(arrays)
-            return d
 
         def pack(*arrays: Any) -> Any:
             """The bundle of a step kernel's array arguments, given in the order of ARGS."""
-            return bundle(**dict(zip(ARGS, arrays)))
+            return Bundle(real, **dict(zip(ARGS, arrays)))
 
         def with_params(d: Any, prm: Any, iprm: Any) -> Any:
             """The bundle with the runtime parameters as local values (kept in registers)."""
-            e = Data()
-            e.__dict__.update(d.__dict__)
-            e.prm, e.iprm = prm, iprm
-            return e
+            return Bundle(**{**d.__dict__, "prm": prm, "iprm": iprm})
 
         n_prm, n_iprm = c.layout.n_params, c.layout.n_iparams
         cpu = current_arch() in ("x64", "arm64")
@@ -274,11 +266,20 @@ class Engine:
             return fi, tq
 
         @ti.func
-        def integrate(d: ti.template(), i, step, s):
-            """Walls, body forces, Eqs. 23-25 and symplectic Euler for particle i."""
+        def skin_check(d: ti.template(), i, x):
+            """Request a table build when particle i (now at x) moved over half the skin."""
+            dr = x - d.xref[i]  # local frame: the frame moves only at table builds
+            if ti.static(not part.local):
+                dr = part.min_image(d, dr)
+            if dr.dot(dr) > d.prm[ti.static(L.p_half_skin_sq)]:
+                d.flags[F_REBUILD] = 1  # plain store, no contended atomic per particle
+
+        @ti.func
+        def integrate(d: ti.template(), i, step, s, check):
+            """Walls, body forces, Eqs. 23-25 and symplectic Euler for particle i; the skin
+            check when check is set. Returns |v|^2 (m^2/s^2) after the step."""
             time = ti.cast(step, real) * d.prm[ti.static(L.p_dt)]
             ki, pi = d.kin[i], d.prop[i]
-            xref = d.xref[i]
             fv = ti.Vector([ki[ti.static(FX)], ki[ti.static(FY)]])  # the pair forces' sums
             tq = ki[ti.static(TQ)]
             if ti.static(has_walls):
@@ -293,12 +294,10 @@ class Engine:
                     ka = ti.Vector([xa[0], xa[1], ki[2], ki[3], ki[4]])
                 for fo in ti.static(forces):
                     fv += fo.force(d, i, ka, pi, time)
-            x = integ.step(d, i, ki, pi, fv, tq, s)
-            dr = x - xref  # local frame: the frame moves only at table builds
-            if ti.static(not part.local):
-                dr = part.min_image(d, dr)
-            if dr.dot(dr) > d.prm[ti.static(L.p_half_skin_sq)]:
-                d.flags[F_REBUILD] = 1  # plain store, no contended atomic per particle
+            x, v = integ.step(d, i, ki, pi, fv, tq, s)
+            if check:
+                skin_check(d, i, x)
+            return v.dot(v)
 
         @ti.func
         def prepare(d: ti.template(), step):
@@ -310,15 +309,30 @@ class Engine:
 
         @ti.func
         def fused_step(d: ti.template(), step, s):
+            """One step on one thread. The skin checks are skipped while the sum over steps
+            since the table build of max |v| dt is under a quarter of half the skin
+            (fvals[V_SKIN_LEFT] holds what is left): a rounded move x + v dt is at most twice
+            v dt, so no check could fire, and the tables are rebuilt at the same steps."""
             if d.flags[F_REBUILD] != 0:
                 part.rebuild_serial(d)
+                if d.flags[F_REBUILD] == 0:
+                    d.fvals[V_SKIN_LEFT] = 0.125 * d.prm[ti.static(L.p_skin)]
             if ok(d):
                 prepare(d, step)
                 for i in range(d.iprm[ti.static(L.i_n)]):  # index order: sequential in memory
                     if d.nbc[i] > 0:  # a particle without listed partners adds nothing
                         pair_pass(d, i)
+                left = d.fvals[V_SKIN_LEFT]
+                check = left <= 0.0
+                v2 = 0.0 * left
                 for i in range(d.iprm[ti.static(L.i_n)]):
-                    integrate(d, i, step, s)
+                    v2 = ti.max(v2, integrate(d, i, step, s, check))
+                if not check:
+                    left -= ti.sqrt(v2) * d.prm[ti.static(L.p_dt)]
+                    if left <= 0.0:  # the checks of this step, then every step until the build
+                        for i in range(d.iprm[ti.static(L.i_n)]):
+                            skin_check(d, i, part.pos(d, i))
+                    d.fvals[V_SKIN_LEFT] = left
 
         @ti.func
         def fused_body(d: ti.template(), nsteps, step0):
@@ -377,7 +391,8 @@ class Engine:
                     pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
                     il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
                     for i in range(lo, hi):
-                        integrate(with_params(d, pl, il), i, step, s)
+                        integrate(with_params(d, pl, il), i, step, s, True)
+            d.fvals[V_SKIN_LEFT] = 0.0  # every step checks: none skipped after a layout change
             status = 0
             if ok(d):
                 status = 1
@@ -456,66 +471,6 @@ class Engine:
                 s,
             )  # fmt: skip
 
-        @ti.func
-        def diag_body(
-            d: ti.template(), coord: ti.template(), counts: ti.template(), worst: ti.template()
-        ):
-            """Atomics only outside inner loops (they lose iterations inside loops on the
-            software Vulkan device of CI)."""
-            for k in range(3):
-                counts[k] = 0
-            for i in range(d.iprm[ti.static(L.i_n)]):
-                cap = d.iprm[ti.static(L.i_cap_pairs)]
-                wcap = d.iprm[ti.static(L.i_cap_walls)]
-                ri = d.prop[i][0]
-                xi = part.pos(d, i)
-                npair = 0
-                nwall = 0
-                wmax = 0.0 * ri
-                for k in range(d.nbc[i]):
-                    slot = part.slot(d, cap, 0, i, k)
-                    if d.nbh[slot][0] != 0.0:
-                        j = d.nb[slot]
-                        rj = d.prop[j][0]
-                        dv = part.sep(d, i, xi, j, part.pos(d, j))
-                        npair += 1
-                        wmax = ti.max(wmax, (ri + rj - dv.norm()) / ti.min(ri, rj))
-                if ti.static(has_walls):
-                    for m in range(d.wlc[i]):
-                        wslot = part.slot(d, wcap, 0, i, m)
-                        if d.wlh[wslot][0] != 0.0:
-                            kw = d.wl[wslot]
-                            kind, a, b = part.wall_in_frame(d, i, kw)
-                            gap, _n = W.wall_gap(kind, a, b, xi)
-                            nwall += 1
-                            wmax = ti.max(wmax, (ri - gap) / ri)
-                coord[i] = npair + nwall
-                worst[i] = wmax
-                ti.atomic_add(counts[0], npair)
-                ti.atomic_add(counts[1], nwall)
-            for slot in range(d.iprm[ti.static(L.i_n)] * d.iprm[ti.static(L.i_cap_pairs)]):
-                n = d.iprm[ti.static(L.i_n)]
-                i = slot % n  # slot-major (Partition.slot): slot = k n + i in layer 0
-                if slot // n < d.nbc[i]:
-                    if d.nbh[slot][0] != 0.0:
-                        ti.atomic_add(coord[d.nb[slot]], 1)
-
-        @ti.kernel
-        def diagnostics(
-            kin: KIN, org: IV2, nbc: I1, nb: I1, nbh: H1, wlc: I1, wl: I1, wlh: H1, prop: PROP,
-            wall_geom: W4, wall_info: WI, prm: R1, iprm: I1, coord: I1, counts: I1, worst: R1,
-        ):  # fmt: skip
-            """Contacts (pairs, walls), coordination and largest overlap / radius per particle."""
-            diag_body(
-                bundle(
-                    kin=kin, org=org, nbc=nbc, nb=nb, nbh=nbh, wlc=wlc, wl=wl, wlh=wlh, prop=prop,
-                    wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
-                ),
-                coord,
-                counts,
-                worst,
-            )  # fmt: skip
-
         self.run_fused = run_fused
         self.step_parallel = step_parallel
         # On CPUs the parallel step runs as a one-kernel compute graph: its launch binds the
@@ -531,7 +486,7 @@ class Engine:
         self.use_graph = self._graph is not None
         self.rebuild_parallel = rebuild_parallel
         self.cells_from_xref = cells_from_xref
-        self.diagnostics_kernel = diagnostics
+        self.diagnostics_kernel = contact_counts_kernel(c)
 
     # ------------------------------------------------------------------ host side
 

@@ -60,7 +60,7 @@ class SymplecticEuler:
     def step(self, d: ti.template(), i, k, p, fv, tq, s):
         """Advance particle i (kinematics k = kin[i], properties p = prop[i]) by one step
         under force fv (N) and torque tq (N m); s is the step's offset in this launch
-        (recorded when the guard fires). Returns the new position."""
+        (recorded when the guard fires). Returns the new position and velocity."""
         dt = d.prm[ti.static(self.L.p_dt)]
         x_old = ti.Vector([k[0], k[1]])
         v = ti.Vector([k[2], k[3]]) + fv * (p[2] * dt)  # Eqs. 23-24
@@ -75,7 +75,7 @@ class SymplecticEuler:
         if ti.static(self.guard or self.has_walls):
             self.check(d, i, p[0], x_old, x, v, w, s, dt)
         d.kin[i] = ti.Vector([x[0], x[1], v[0], v[1], w, 0.0, 0.0, 0.0])  # sums cleared
-        return x
+        return x, v
 
     @ti.func
     def check(self, d: ti.template(), i, radius, x_old, x, v, w, s, dt):

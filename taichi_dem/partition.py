@@ -44,6 +44,9 @@ F_FIELD_STALE = 10  # 1: the cached prepare-stage fields are stale (set_state): 
 F_FIELD_GO = 11  # 1: the prepare stage evaluates in this step (refresh_every), 0: keeps cache
 F_STEP_STATUS = 12  # the parallel step's outcome: 1 done, 3 done and a rebuild due, 0 a fault
 N_FLAGS = 13
+#: fvals[V_SKIN_LEFT]: metres any particle may still travel before the skin checks are needed
+#: (fused layout; 0: check every step). fvals[0:6] hold the guard's blow-up values.
+V_SKIN_LEFT = 7
 
 OVERFLOW_KINDS = {1: "pair", 2: "wall"}
 

@@ -72,6 +72,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
+from taichi_dem.arrays import Bundle
 from taichi_dem.space_charge_stages import (
     _N_COLS,
     MAX_SUB,
@@ -176,16 +177,6 @@ _STANDALONE = SpaceChargeIndex(
 )
 
 
-class _Bundle:
-    """Attribute bundle of the standalone kernel's arrays (built at compile time)."""
-
-
-def _bundle(**arrays: Any) -> _Bundle:
-    b = _Bundle()
-    b.__dict__.update(arrays)
-    return b
-
-
 @ti.kernel
 def space_charge_kernel(
     pos: ND1,  # type: ignore[valid-type]
@@ -202,7 +193,8 @@ def space_charge_kernel(
     scratch arrays (``scratch_sizes``), ``prm``, ``iprm`` the runtime scalars in the order of
     REAL_PARAMS and INT_PARAMS."""
     sc_stages(
-        _bundle(kin=pos, qmat=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, fcache=out), _STANDALONE
+        Bundle(None, kin=pos, qmat=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, fcache=out),
+        _STANDALONE,
     )
 
 

@@ -20,7 +20,7 @@ import taichi as ti
 
 from .arrays import FX, N_KIN
 from .model import Model
-from .partition import F_FIELD_STALE, F_REBUILD, N_FLAGS
+from .partition import F_FIELD_STALE, F_REBUILD, N_FLAGS, V_SKIN_LEFT
 from .runtime import numpy_real
 
 #: arrays of a State, in the order of checkpoints (name -> layer/shape description)
@@ -107,6 +107,7 @@ class State:
         self.kin.from_numpy(full)
         self.org.from_numpy(g)
         self.flags_set(F_FIELD_STALE, 1)  # fields kept between refreshes are of old positions
+        self.fvals[V_SKIN_LEFT] = 0.0  # moved against xref: check the skin until a table build
 
     def flags_set(self, index: int, value: int) -> None:
         self.flags[index] = value

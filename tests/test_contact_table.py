@@ -8,6 +8,7 @@ import pytest
 from conftest import scene
 
 from taichi_dem import CapacityError, Simulation
+from taichi_dem.partition import F_REBUILD, V_SKIN_LEFT
 from taichi_dem.tables import current_layer
 
 R = 0.005
@@ -75,6 +76,48 @@ def test_binning_matches_brute_force(periodic):
     x = np.stack([st["x"], st["y"]], 1)
     touching = _pairs_brute(x, r, 0.0, period)
     assert touching and touching <= _pairs_table(sim)
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_skipped_skin_checks_rebuild_at_the_same_steps(periodic):
+    """The fused step skips the per-particle skin check while max |v| dt summed since the
+    table build is under a quarter of half the skin. After every single step of a fast gas
+    of spheres (rebuilds every few dozen steps), a table build is requested exactly when some
+    particle has moved more than half the skin from its position at the last build, and the
+    run passes through both regimes (skipped and checked steps).
+
+    Reference: the rebuild criterion |x_i - x_ref,i| > skin / 2 evaluated on the host from
+    the state's positions and reference positions (minimum image when periodic).
+    """
+    rng = np.random.default_rng(3)
+    items = [
+        {"x": -0.04 + 0.02 * (k % 5), "y": 0.006 + 0.012 * (k // 5), "radius": R,
+         "vx": float(v[0]), "vy": float(v[1])}
+        for k, v in enumerate(rng.uniform(-0.6, 0.6, (20, 2)))
+    ]  # fmt: skip
+    floor = [{"kind": "halfplane", "point": [0, 0], "normal": [0, 1], "material": "wall"}]
+    s = scene(items, 5e-6, 1, walls=floor, forces={"gravity": [0.0, -9.81]})
+    if periodic:
+        s["domain"] = {"xmin": -0.05, "xmax": 0.05, "periodic_x": True}
+    else:
+        s["vessel"] = {"xmin": -0.05, "xmax": 0.05, "material": "wall"}
+        s["walls"] = []
+    s["simulation"]["mode"] = "fused"
+    sim = Simulation(s)
+    half = 0.5 * sim.model.skin
+    skipped = checked = 0
+    for _ in range(1500):
+        sim.advance(1)
+        x, xref = sim.st.kin.to_numpy()[:, :2], sim.st.xref.to_numpy()
+        dr = x - xref
+        if periodic:
+            dr[:, 0] -= 0.1 * np.round(dr[:, 0] / 0.1)
+        due = bool(((dr * dr).sum(1) > half * half).any())
+        assert bool(sim.st.flags_host()[F_REBUILD]) == due
+        left = sim.st.fvals.to_numpy()[V_SKIN_LEFT]
+        skipped += left > 0.0
+        checked += left <= 0.0
+    assert sim.rebuilds > 5 and skipped > 100 and checked > 100
 
 
 def _stack_scene(**extra) -> dict:
