@@ -6,11 +6,14 @@ array element the loop reads (once) or reads and writes (twice), with the elemen
 run's precision taken from the Simulation's own ndarrays:
 
 - pair loop: ``kin`` (x, y, vx, vy, omega and the force sums) read and written, ``prop``
-  (radius, mass, 1/m, 1/I, charge, material) read, ``nbc`` read, ``org`` read (float32 local
-  frames only); per listed pair slot: ``nb`` read, ``nbh`` (the contact history) read and
-  written;
+  (radius, mass, 1/m, 1/J) read, ``nbc`` read, ``org`` read (float32 local frames only); per
+  listed pair slot: ``nb`` read, ``nbh`` (the contact history) read and written;
 - integration loop: ``kin`` read and written (the sums cleared), ``prop`` read, ``xref``
-  read, ``wlc`` read, ``org`` read (float32: walls see absolute positions).
+  read (the fused layout skips it in the steps right after a table build, so this is an upper
+  bound there), ``wlc`` read, ``org`` read (float32: walls see absolute positions).
+
+``qmat`` (charge, material) is not counted: only electric forces and scenes of several
+particle materials read it.
 
 The partner's ``kin`` and ``prop`` are taken as cache hits (neighbours are near in
 index order after the sort by cell), the wall slots of the few particles touching a wall and

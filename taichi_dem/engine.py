@@ -323,13 +323,13 @@ class Engine:
                     if d.nbc[i] > 0:  # a particle without listed partners adds nothing
                         pair_pass(d, i)
                 left = d.fvals[V_SKIN_LEFT]
-                check = left <= 0.0
+                check = not left > 0.0  # NaN (an unguarded blow-up): check
                 v2 = 0.0 * left
                 for i in range(d.iprm[ti.static(L.i_n)]):
                     v2 = ti.max(v2, integrate(d, i, step, s, check))
                 if not check:
                     left -= ti.sqrt(v2) * d.prm[ti.static(L.p_dt)]
-                    if left <= 0.0:  # the checks of this step, then every step until the build
+                    if not left > 0.0:  # this step's checks, then every step's until the build
                         for i in range(d.iprm[ti.static(L.i_n)]):
                             skin_check(d, i, part.pos(d, i))
                     d.fvals[V_SKIN_LEFT] = left

@@ -1,8 +1,9 @@
 """The static side of a simulation: its Structure (what is compiled) and its Model (data).
 
 - :class:`Structure` is the compile-time contract: precision, kernel layout, which contact
-  sub-models and body forces are enabled, periodicity, rotation, the guard. Two simulations of
-  the same structure share compiled kernels, whatever their sizes, dt, voltages or materials.
+  sub-models and body forces are enabled, periodicity, rotation, the guard, whether the
+  particles have more than one material. Two simulations of the same structure share compiled
+  kernels, whatever their sizes, dt, voltages or material constants.
 - :class:`Components` are the component objects of a structure with their shared
   :class:`~taichi_dem.layout.Layout` (built once per structure).
 - :class:`Model` holds a scene's static data (per-particle radius, mass, inverse inertia,
