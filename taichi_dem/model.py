@@ -55,12 +55,12 @@ class Structure:
     has_walls: bool
     contact: ContactSpec
     body_forces: tuple[tuple[str, str], ...]
+    #: particles of more than one material: the contact law reads each particle's material
+    #: from ``qmat``; otherwise it is the runtime value ``particle_material`` (arrays.py)
+    mixed_materials: bool
     #: colour passes of the parallel layout's pair loop: 4 (tiles) or 2 (full-width strips);
     #: each pass is one parallel task, which costs about 0.1 ms to start on a CPU
     colours: int = 4
-    #: particles of more than one material: the contact law reads each particle's material
-    #: from ``qmat``; otherwise it is the runtime value ``particle_material`` (arrays.py)
-    mixed_materials: bool = False
 
     @classmethod
     def of(
@@ -68,9 +68,11 @@ class Structure:
         scene: SceneConfig,
         layout: str,
         n_walls: int,
+        materials: np.ndarray,
         colours: int = 4,
-        mixed_materials: bool = False,
     ) -> Structure:
+        """The structure of scene in layout, with n_walls walls and the particles' material
+        indices materials."""
         return cls(
             precision=scene.simulation.precision,
             layout=layout,
@@ -79,8 +81,8 @@ class Structure:
             has_walls=n_walls > 0,
             contact=contact_spec(scene),
             body_forces=body_force_spec(scene),
+            mixed_materials=bool(np.any(materials != materials[:1])),
             colours=colours,
-            mixed_materials=mixed_materials,
         )
 
 

@@ -160,8 +160,9 @@ class Simulation:
         if arch == "cpu" and self.mode == "parallel":
             grid = P.strips(grid)
         colours = P.colours(grid) if self.mode == "parallel" else 4  # fused: no colours
-        mixed = bool(n) and bool(np.any(self.particles.material != self.particles.material[0]))
-        self.structure = Structure.of(scene, self.mode, self.walls.n, colours, mixed)
+        self.structure = Structure.of(
+            scene, self.mode, self.walls.n, self.particles.material, colours
+        )
         comps = components(self.structure)
         comps.contact.check(scene)
         self.model = Model.build(comps, scene, self.particles, self.walls, grid, skin)

@@ -301,8 +301,9 @@ def test_pair_and_wall_materials_set_the_stack_overlaps(top):
     assert sim.structure.mixed_materials == (top != "glass")
     sim.advance(50000)
     y = sim.state()["y"]
-    assert R - y[0] == pytest.approx(d_wall, rel=1e-3)
-    assert 2 * R - (y[1] - y[0]) == pytest.approx(d_pair, rel=1e-3)
+    # measured: both overlaps within 1.7e-6 of the closed form (what damping leaves moving)
+    assert R - y[0] == pytest.approx(d_wall, rel=1e-5)
+    assert 2 * R - (y[1] - y[0]) == pytest.approx(d_pair, rel=1e-5)
 
 
 def test_segment_wall_contact():
