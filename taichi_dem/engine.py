@@ -188,7 +188,7 @@ class Engine:
                     d.kin[j][ti.static(FX)] = kj[ti.static(FX)] - fv[0]
                     d.kin[j][ti.static(FY)] = kj[ti.static(FY)] - fv[1]
                     d.kin[j][ti.static(TQ)] = kj[ti.static(TQ)] + tj
-                elif d.nbh[slot][ti.static(L.h_active)] != 0.0:  # released (Eq. 18)
+                else:  # apart: released if it was active (Eq. 18); a plain store (engine.md)
                     d.nbh[slot] = ti.Vector.zero(real, n_slots)
             # no partner of this pass is i itself, so kin[i]'s sums are still those read above
             d.kin[i][ti.static(FX)] = ki[ti.static(FX)] + fi[0]
@@ -261,7 +261,7 @@ class Engine:
                     tq += -ri * fs
                     if ti.static(law.has_rolling):
                         tq += mr
-                elif d.wlh[slot][ti.static(L.h_active)] != 0.0:  # released (Eq. 18)
+                else:  # apart: released if it was active (Eq. 18)
                     d.wlh[slot] = ti.Vector.zero(real, n_slots)
             return fi, tq
 
