@@ -261,7 +261,7 @@ class Engine:
                     tq += -ri * fs
                     if ti.static(law.has_rolling):
                         tq += mr
-                else:  # apart: released if it was active (Eq. 18)
+                else:  # apart, or shadowed: released if it was active (Eq. 18)
                     d.wlh[slot] = ti.Vector.zero(real, n_slots)
             return fi, tq
 

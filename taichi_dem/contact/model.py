@@ -12,7 +12,7 @@ Each contact slot carries an explicit active flag and a history vector whose slo
 sub-models declare by name; a contact starts (active 0 -> 1) with fresh history when the
 surfaces first overlap, and is released (Eq. 18) when the normal sub-model says so (e_n <= 0) or
 the surfaces separate. A slot that is not active holds zeros only (release and start both
-write the zero vector, and the engine writes it to every listed slot whose surfaces are apart).
+write the zero vector, and the engine writes it to every listed slot that does not touch).
 Only the enabled roles are compiled (``ti.static``).
 """
 
