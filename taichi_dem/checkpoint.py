@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from . import partition as P
+from . import flags as P
 from . import tables
 from .config import SceneError, load_scene, scene_source
 from .generate import ParticleArrays

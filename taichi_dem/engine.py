@@ -30,8 +30,8 @@ import taichi as ti
 from . import walls as W
 from .arrays import FX, FY, MATERIAL, N_KIN, N_PROP, N_QMAT, TQ, Bundle
 from .contact_counts import contact_counts_kernel
+from .flags import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS, V_SKIN_LEFT
 from .model import Model, Structure, components
-from .partition import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS, V_SKIN_LEFT
 from .runtime import cpu_threads, current_arch, generation, graph_args
 from .state import Scratch, State
 

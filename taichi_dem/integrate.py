@@ -11,7 +11,7 @@ from typing import Any
 import taichi as ti
 
 from . import walls as W
-from .partition import (
+from .flags import (
     F_BLOWUP,
     F_BLOWUP_COUNT,
     F_BLOWUP_PARTICLE,

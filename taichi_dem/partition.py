@@ -28,27 +28,7 @@ from dataclasses import dataclass, replace
 import taichi as ti
 
 from . import walls as W
-
-# flags (int32 control array shared by the kernels and the host)
-F_OVERFLOW = 0  # 1 pair table, 2 wall table
-F_OVERFLOW_PARTICLE = 1
-F_OVERFLOW_COUNT = 2
-F_BLOWUP = 3  # 1 non-finite or too fast, 2 went through a wall
-F_BLOWUP_PARTICLE = 4
-F_BLOWUP_STEP = 5  # step offset within the launch
-F_BLOWUP_WALL = 6
-F_REBUILD = 7  # 1: rebuild (carry from the current lists), 2: refill from layer [1]
-F_REBUILDS = 8  # rebuilds since the host last read the flags
-F_BLOWUP_COUNT = 9  # guard firings in this launch (the first one records)
-F_FIELD_STALE = 10  # 1: the cached prepare-stage fields are stale (set_state): evaluate now
-F_FIELD_GO = 11  # 1: the prepare stage evaluates in this step (refresh_every), 0: keeps cache
-F_STEP_STATUS = 12  # the parallel step's outcome: 1 done, 3 done and a rebuild due, 0 a fault
-N_FLAGS = 13
-#: fvals[V_SKIN_LEFT]: metres any particle may still travel before the skin checks are needed
-#: (fused layout; 0: check every step). fvals[0:6] hold the guard's blow-up values.
-V_SKIN_LEFT = 7
-
-OVERFLOW_KINDS = {1: "pair", 2: "wall"}
+from .flags import F_OVERFLOW, F_OVERFLOW_COUNT, F_OVERFLOW_PARTICLE, F_REBUILD, F_REBUILDS
 
 #: cells per tile side in y (and in x unless a narrow periodic box needs fewer, >= 2)
 TILE = 4

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from . import integrate, tables
-from . import partition as P
+from . import flags as P
+from . import integrate, partition, tables
 from .checks import check_friction, check_particles
 from .config import SceneConfig, SceneError, load_scene
 from .config.scene import PARALLEL_FROM
@@ -156,10 +156,10 @@ class Simulation:
         self.box = scene_box(scene, self.particles, self.walls)
         rmax = float(self.particles.radius.max())
         skin = scene.contact.skin * rmax
-        grid = P.grid_layout(self.box, 2.0 * rmax + skin, scene.domain.periodic_x, n)
+        grid = partition.grid_layout(self.box, 2.0 * rmax + skin, scene.domain.periodic_x, n)
         if arch == "cpu" and self.mode == "parallel":
-            grid = P.strips(grid)
-        colours = P.colours(grid) if self.mode == "parallel" else 4  # fused: no colours
+            grid = partition.strips(grid)
+        colours = partition.colours(grid) if self.mode == "parallel" else 4  # fused: no colours
         self.structure = Structure.of(
             scene, self.mode, self.walls.n, self.particles.material, colours
         )

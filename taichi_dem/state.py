@@ -19,8 +19,8 @@ import numpy as np
 import taichi as ti
 
 from .arrays import FX, N_KIN
+from .flags import F_FIELD_STALE, F_REBUILD, N_FLAGS, V_SKIN_LEFT
 from .model import Model
-from .partition import F_FIELD_STALE, F_REBUILD, N_FLAGS, V_SKIN_LEFT
 from .runtime import numpy_real
 
 #: arrays of a State, in the order of checkpoints (name -> layer/shape description)

@@ -8,7 +8,7 @@ import pytest
 from conftest import scene
 
 from taichi_dem import CapacityError, Simulation
-from taichi_dem.partition import F_REBUILD, V_SKIN_LEFT
+from taichi_dem.flags import F_REBUILD, V_SKIN_LEFT
 from taichi_dem.tables import current_layer
 
 R = 0.005

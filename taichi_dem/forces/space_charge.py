@@ -23,7 +23,7 @@ import taichi as ti
 
 from .. import space_charge as sc
 from ..arrays import CHARGE
-from ..partition import F_FIELD_GO, F_FIELD_STALE
+from ..flags import F_FIELD_GO, F_FIELD_STALE
 from ..space_charge_stages import sc_stages
 from .base import BodyForce
 
