@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from .config import SceneError, load_scene, schema_markdown
+from .output_folder import FolderError
 
 
 def _thread_count(text: str) -> int:
@@ -37,9 +38,10 @@ EXIT_CODES = """exit codes:
   4    resources: a contact table would exceed contact.max_capacity, or the scene needs
        more memory than the machine has
   5    output failure: writing an output failed (disk full, permissions)
+  129  interrupted by SIGHUP (the terminal or ssh session closed)
   130  interrupted by SIGINT (Ctrl-C)
-  143  interrupted by SIGTERM (batch schedulers, timeout); after either, the outputs, a
-       checkpoint and state_last_good.npz are written and --resume continues the run
+  143  interrupted by SIGTERM (batch schedulers, timeout); after any of the three, the
+       outputs, a checkpoint and state_last_good.npz are written and --resume continues
 """
 
 
@@ -108,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
 def _error_code(exc: BaseException) -> int:
     from .operations import OutputError
     from .resources import ResourceError
-    from .runner import FolderError, Interrupted
+    from .runner import Interrupted
 
     sim_mod = sys.modules.get("taichi_dem.simulation")
     if isinstance(exc, SceneError):
@@ -118,7 +120,7 @@ def _error_code(exc: BaseException) -> int:
         return _fail(2, str(exc))
     if isinstance(exc, Interrupted):
         print(f"interrupted ({exc}): outputs written; --resume continues", file=sys.stderr)
-        return 130 if exc.signum == signal.SIGINT else 143
+        return 128 + int(exc.signum)
     if isinstance(exc, KeyboardInterrupt):
         print("interrupted (SIGINT)", file=sys.stderr)
         return 130
@@ -140,6 +142,50 @@ def _error_code(exc: BaseException) -> int:
     return _fail(1, f"internal error: {type(exc).__name__}: {exc} (rerun with --debug)")
 
 
+def _output_folder(args: argparse.Namespace, scene: Any) -> tuple[Path, str, str | None]:
+    """The output folder, how it was given (for messages), and the scene name when it is the
+    scene's default folder (no --out or --resume given)."""
+    if args.resume:
+        if args.out and os.path.abspath(args.out) != os.path.abspath(args.resume):
+            raise FolderError(
+                f"--out {args.out!r} differs from --resume {args.resume!r}; give one folder"
+            )
+        return Path(args.resume), "--resume", None
+    if args.out:
+        return Path(args.out), "--out", None
+    if scene.output.dir:
+        return Path(scene.output.dir), "output.dir", scene.name
+    return Path("renders") / scene.name, "the default folder", scene.name
+
+
+def _simulation(args: argparse.Namespace, scene: Any, resume: Path | None) -> Any:
+    """A new Simulation of the scene, or one continuing the run in the folder resume."""
+    if resume is None:
+        from .simulation import Simulation
+
+        return Simulation(scene, arch=args.arch, threads=args.threads)
+    from . import checkpoint
+
+    path = checkpoint.latest(resume)
+    if path is None:
+        raise FolderError(f"--resume {str(resume)!r}: no checkpoint in {resume}/checkpoints")
+    return checkpoint.restore(path, scene, arch=args.arch, threads=args.threads)
+
+
+def _describe(args: argparse.Namespace, scene: Any, sim: Any, est: Any) -> None:
+    """The line saying what runs (always with --check)."""
+    if args.quiet and not args.check:
+        return
+    start = f" from step {sim.step_count}" if args.resume else ""
+    print(
+        f"{scene.name}: {sim.n} particles, {scene.simulation.n_steps} steps of "
+        f"{scene.simulation.dt:g} s{start} (limit {sim.limit.dt_limit:.3g} s, "
+        f"{sim.limit.mode}), {scene.simulation.precision}, arch {sim.arch}, {sim.mode} "
+        f"kernels; memory: {est.text()}",
+        file=sys.stderr,
+    )
+
+
 def _main(args: argparse.Namespace, t0: float) -> int:
     if args.schema:
         print(schema_markdown())
@@ -153,43 +199,35 @@ def _main(args: argparse.Namespace, t0: float) -> int:
 
     scene = load_scene(args.scene, args.overrides)
     est = resources.check(scene)
+    if args.check:
+        sim = _simulation(args, scene, Path(args.resume) if args.resume else None)
+        _describe(args, scene, sim, est)
+        return 0
+    from .output_folder import FolderLock, prepare_folder
     from .runner import run_scene
 
-    if args.resume:
-        from . import checkpoint
-
-        out = args.resume
-        if args.out and os.path.abspath(args.out) != os.path.abspath(out):
-            return _fail(2, f"--out {args.out!r} differs from --resume {out!r}; give one folder")
-        path = checkpoint.latest(out)
-        if path is None:
-            return _fail(2, f"--resume {out!r}: no checkpoint in {out}/checkpoints")
-        sim = checkpoint.restore(path, scene, arch=args.arch, threads=args.threads)
-    else:
-        from .simulation import Simulation
-
-        out = args.out
-        sim = Simulation(scene, arch=args.arch, threads=args.threads)
-    if not args.quiet or args.check:
-        start = f" from step {sim.step_count}" if args.resume else ""
-        print(
-            f"{scene.name}: {sim.n} particles, {scene.simulation.n_steps} steps of "
-            f"{scene.simulation.dt:g} s{start} (limit {sim.limit.dt_limit:.3g} s, "
-            f"{sim.limit.mode}), {scene.simulation.precision}, arch {sim.arch}, {sim.mode} "
-            f"kernels; memory: {est.text()}",
-            file=sys.stderr,
+    out, key, default_for = _output_folder(args, scene)
+    if args.resume and not out.is_dir():
+        return _fail(
+            2, f"--resume {args.resume!r}: no such folder; give the output folder of a run"
         )
-    if args.check:
-        return 0
-    summary = run_scene(
-        sim,
-        out,
-        quiet=args.quiet,
-        gui=args.gui,
-        overwrite=args.overwrite,
-        resume=bool(args.resume),
-        startup_s=time.perf_counter() - t0 - sim.setup_seconds,
-    )
+    # the folder's lock first: nothing in it is read for a restart, cleaned or written before
+    with FolderLock(out, key=key) as lock:
+        note = prepare_folder(out, args.overwrite, bool(args.resume), default_for, key)
+        if note:
+            print(note, file=sys.stderr)
+        sim = _simulation(args, scene, out if args.resume else None)
+        _describe(args, scene, sim, est)
+        summary = run_scene(
+            sim,
+            out,
+            quiet=args.quiet,
+            gui=args.gui,
+            overwrite=args.overwrite,
+            resume=bool(args.resume),
+            startup_s=time.perf_counter() - t0 - sim.setup_seconds,
+            lock=lock,
+        )
     if not args.quiet:
         keep: dict[str, Any] = {
             k: summary[k]

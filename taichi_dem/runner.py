@@ -1,13 +1,12 @@
 """Running a scene to its outputs: the output folder, the run loop, signals and faults.
 
-The output folder's lifecycle: a new or empty folder is used as it is; a folder holding files
-is refused unless ``overwrite`` (which removes only what a run writes, see :data:`OWNED`) or
-``resume`` (which continues the run of that folder from its last checkpoint). A lock file
-(``.lock``, flock) is held while running, so two runs cannot write into one folder.
+The output folder (:mod:`taichi_dem.output_folder`): its lock is taken before anything in it
+is cleaned or written and held for the whole run, so two commands never write into one folder.
 
 The loop advances the simulation to the next trigger step of any operation
 (:mod:`taichi_dem.operations`), lets the due ones act, and checks for faults and signals
-between kernel launches (each a fraction of a second): SIGINT and SIGTERM stop the run within
+between kernel launches (each a fraction of a second): SIGINT, SIGTERM and SIGHUP (the terminal
+or ssh session closed) stop the run within
 about a second with the state of a true step; a failed write stops it at once. Whatever
 happens, every operation is finished (videos finalised, a last-good state and a checkpoint
 written) and ``summary.json`` records the status; a second signal during that is reported and
@@ -16,11 +15,8 @@ does not interrupt it.
 
 from __future__ import annotations
 
-import errno
-import fcntl
+import contextlib
 import json
-import os
-import shutil
 import signal
 import sys
 import time
@@ -29,24 +25,19 @@ from typing import Any
 
 from .checkpoint import atomic_write
 from .operations import Operation, OutputError, Run, operations_for
+from .output_folder import OWNED, OWNED_DIRS, FolderError, FolderLock, prepare_folder
 from .progress import Progress
 
-#: folders a run writes in its output folder (removed by overwrite, nothing else is)
-OWNED_DIRS = ("frames", "vtk", "checkpoints")
-#: files a run writes there
-OWNED = (
-    "*.mp4",
-    "state_final.npz",
-    "state_last_good.npz",
-    "timeseries.csv",
-    "summary.json",
-    "particles.pvd",
-    "contacts.pvd",
-    "potential.png",
-    "waveform.png",
-    "fates.csv",
-    "development.csv",
-)
+__all__ = [
+    "EXIT",
+    "OWNED",
+    "OWNED_DIRS",
+    "FolderError",
+    "FolderLock",
+    "Interrupted",
+    "prepare_folder",
+    "run_scene",
+]
 
 #: exit codes of the command line (documented in the README and --help)
 EXIT = {
@@ -56,98 +47,25 @@ EXIT = {
     "numerical failure": 3,
     "capacity": 4,
     "output failure": 5,
+    "SIGHUP": 129,
     "SIGINT": 130,
     "SIGTERM": 143,
 }
 
-
-class FolderError(ValueError):
-    """The output folder cannot be used (one line naming the path and what to do)."""
+#: the signals that stop a run cleanly (exit code 128 + the signal's number)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class Interrupted(RuntimeError):
-    """The run was stopped by a signal (SIGINT or SIGTERM)."""
+    """The run was stopped by a signal (SIGINT, SIGTERM or SIGHUP)."""
 
     def __init__(self, signum: int) -> None:
         self.signum = signum
         super().__init__(signal.Signals(signum).name)
 
 
-def prepare_folder(out: Path, overwrite: bool, resume: bool) -> None:
-    """Create or check the output folder (see the module docstring)."""
-    if out.exists() and not out.is_dir():
-        raise FolderError(f"--out {str(out)!r} is a file, not a folder; give a folder path")
-    if out.is_dir():
-        present = [p.name for p in out.iterdir() if p.name != ".lock"]
-        if present and not (overwrite or resume):
-            raise FolderError(
-                f"--out {str(out)!r} is not empty ({', '.join(sorted(present)[:4])}"
-                f"{', ...' if len(present) > 4 else ''}); use another folder, --overwrite "
-                "(removes only what a run writes) or --resume (continues its last checkpoint)"
-            )
-        if overwrite and not resume:
-            for name in OWNED_DIRS:
-                d = out / name
-                if d.is_dir() and not d.is_symlink():
-                    shutil.rmtree(d)
-            for pattern in OWNED:
-                for p in out.glob(pattern):
-                    if p.is_file():
-                        p.unlink()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write_test.{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise FolderError(
-            f"--out {str(out)!r} cannot be written ({exc.strerror}); give a writable folder"
-        ) from None
-    frames = out / "frames"
-    if frames.exists() and not frames.is_dir():
-        raise FolderError(
-            f"--out {str(out)!r} holds a file named 'frames' where the frames folder goes; "
-            "move it or use another folder"
-        )
-
-
-class FolderLock:
-    """An exclusive lock on the output folder for the duration of a run."""
-
-    def __init__(self, out: Path) -> None:
-        self.path = out / ".lock"
-        self.fh: Any = None
-
-    def __enter__(self) -> FolderLock:
-        self.fh = open(self.path, "a+")
-        try:
-            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            if exc.errno not in (errno.EAGAIN, errno.EACCES):
-                raise
-            self.fh.seek(0)
-            other = self.fh.read().strip() or "?"
-            self.fh.close()
-            raise FolderError(
-                f"--out {str(self.path.parent)!r} is in use by another run (pid {other}); "
-                "wait for it or use another folder"
-            ) from None
-        self.fh.seek(0)
-        self.fh.truncate()
-        self.fh.write(str(os.getpid()))
-        self.fh.flush()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        try:
-            self.path.unlink()
-        except OSError:
-            pass
-        self.fh.close()
-
-
 class Signals:
-    """SIGINT/SIGTERM handlers that ask the run loop to stop instead of raising."""
+    """SIGINT/SIGTERM/SIGHUP handlers that ask the run loop to stop instead of raising."""
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
@@ -167,7 +85,7 @@ class Signals:
             )
 
     def __enter__(self) -> Signals:
-        for s in (signal.SIGINT, signal.SIGTERM):
+        for s in STOP_SIGNALS:
             try:
                 self._old[s] = signal.signal(s, self._handler)
             except ValueError:  # not the main thread: leave the defaults
@@ -190,17 +108,25 @@ def run_scene(
     overwrite: bool = False,
     resume: bool = False,
     startup_s: float = 0.0,
+    lock: FolderLock | None = None,
 ) -> dict[str, Any]:
     """Run the scene to its end writing every output; returns the summary dict.
 
-    Raises BlowUpError / CapacityError (the run stopped), OutputError (a write failed),
-    Interrupted (SIGINT/SIGTERM) or FolderError (unusable folder) after finishing the outputs.
+    lock: the output folder's lock, held and the folder prepared by the caller (the command
+    line takes it before it reads a checkpoint); None: taken here before the folder is
+    cleaned (overwrite) or written. Raises BlowUpError / CapacityError (the run stopped),
+    OutputError (a write failed), Interrupted (a signal) or FolderError (unusable or busy
+    folder) after finishing the outputs.
     """
     s = sim.scene
     out = Path(out_dir or s.output.dir or Path("renders") / s.name)
-    prepare_folder(out, overwrite, resume)
-    with FolderLock(out), Signals(quiet) as signals:
-        return _run(sim, out, quiet, gui, resume, startup_s, signals)
+    if lock is not None and lock.folder.resolve() != out.resolve():
+        raise ValueError(f"run_scene: the lock held is of {lock.folder}, not of {out}")
+    with FolderLock(out) if lock is None else contextlib.nullcontext(lock):
+        if lock is None:
+            prepare_folder(out, overwrite, resume)
+        with Signals(quiet) as signals:
+            return _run(sim, out, quiet, gui, resume, startup_s, signals)
 
 
 def _run(
