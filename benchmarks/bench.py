@@ -1,5 +1,6 @@
 """Speed benchmarks of taichi_dem: Markdown tables printed, written to renders/bench/ (bench.md,
-bench.json) and, with --readme, into README.md's benchmark block.
+bench.json) and, with --readme, into the generated blocks of README.md and
+docs/performance/README.md (benchmarks/readme_table.py).
 
     PYTHONPATH=$PWD python benchmarks/bench.py --quick          # a few minutes
     PYTHONPATH=$PWD python benchmarks/bench.py                  # the full table
@@ -45,7 +46,7 @@ import taichi as ti  # noqa: E402
 from bench_table import Table, render_document  # noqa: E402
 from compile_probe import CASES  # noqa: E402
 from make_beds import cache_dir  # noqa: E402
-from readme_table import ORDER, rewritten  # noqa: E402
+from readme_table import ORDER, rewrite_targets  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 GROUPS = ("cli", "api", "beds", "compile", "field", "lammps")
@@ -137,7 +138,11 @@ def main() -> None:
     ap.add_argument("--lmp", default=None, help="LAMMPS executable (default: lmp on PATH, "
                     "else ~/venv-lammps/bin/lmp)")  # fmt: skip
     ap.add_argument("--out", type=Path, default=ROOT / "renders" / "bench")
-    ap.add_argument("--readme", action="store_true", help="rewrite README.md's bench block")
+    ap.add_argument(
+        "--readme",
+        action="store_true",
+        help="rewrite the bench blocks of README.md and docs/performance/README.md",
+    )
     ap.add_argument(
         "--no-make", action="store_true", help="beds missing from the cache: rows saying so"
     )
@@ -181,9 +186,8 @@ def main() -> None:
     print("\n\n# The tables of this run\n\n" + render_document(this_run, ORDER, level=2))
     print(f"\nwrote {a.out / 'bench.md'} and bench.json ({time.perf_counter() - t_start:.0f} s)")
     if a.readme:
-        readme = ROOT / "README.md"
-        readme.write_text(rewritten(readme.read_text(), doc, str(readme)))
-        print(f"rewrote the benchmark block of {readme}")
+        for page in rewrite_targets(doc):
+            print(f"rewrote the benchmark block of {page}")
 
 
 def lammps(r: Runner, a: argparse.Namespace, sizes: list[int], cache: Path, target: float) -> None:

@@ -1,4 +1,4 @@
-# Space-charge-limited development (beyond the paper; issue 10, docs/space_charge.md).
+# Space-charge-limited development (beyond the paper; issue 10, docs/physics/space_charge.md).
 #
 # The paper's gap, image pattern and roll voltage (configs/toner.yaml: h = 200 um, 2 L =
 # 400 um, b = 30 um, V_ch = 500 V, +1200 V for 0.3 of each 500 us period, then -300 V) over
@@ -12,7 +12,7 @@
 #   6.4 um apart, the mean diameter: a line charge q / D);
 # - adhesion (DMT, F = 2 pi w R* in contact) with w = 1e-4 J/m^2: 2.5 nN for a 4 um toner on
 #   a wall, about 1/100 of the 250 nN measured for 7 um toner (DeJesus et al. 2008; at that
-#   value no field of this gap detaches any toner, see docs/space_charge.md);
+#   value no field of this gap detaches any toner, see docs/physics/space_charge.md);
 # - Stokes air drag.
 # The developed mass per area on the image areas and the fog against time, with the space-
 # charge limit of a uniform layer, are in development.csv and development.png; the fate of

@@ -15,7 +15,7 @@ pairs of them with packed instructions); five-component records straddle lines:
   float), read only where a scene needs them: by the electric forces, and by the contact law
   when the particles do not all share one material (``Structure.mixed_materials``; otherwise
   the material index is the runtime value ``particle_material``). Every byte a pass streams
-  costs on large beds, even bytes it never loads (docs/engine.md);
+  costs on large beds, even bytes it never loads (docs/design/engine.md);
 - contact tables are flat and slot-major: slot (layer, i, k) is ``(layer * cap + k) * n + i``
   (``Partition.slot``), and each slot's vector ``hist`` starts with the explicit active flag
   (0 or 1) followed by the history slots the contact sub-models declared.

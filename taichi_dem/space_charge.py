@@ -1,6 +1,6 @@
 """Fast Taichi evaluator of the toner's space-charge field between grounded plates (2D).
 
-Physics and notation as in ``taichi_dem.strip_field`` (docs/space_charge.md): line charges
+Physics and notation as in ``taichi_dem.strip_field`` (docs/physics/space_charge.md): line charges
 ``lambda_j = q_j / D`` [C/m] in the strip ``0 < y < h`` between grounded plates, periodic in
 ``x`` with period ``P``; ``a = pi / (2 h)``, ``K_j = lambda_j / (4 eps0 h)`` [V/m].  The field
 at every particle is the sum over all other particles, all periodic copies and all plate

@@ -1,6 +1,6 @@
 """Toner's own field between two grounded electrodes, 2D (numpy float64 reference).
 
-Model (see docs/space_charge.md).  The development gap is the strip ``0 < y < h`` between the
+Model: docs/physics/space_charge.md.  The development gap is the strip ``0 < y < h`` between the
 OPC surface (``y = 0``) and the development roll (``y = h``), periodic in ``x`` with period
 ``P`` (the simulation box; the paper's field has period ``2 L``).  The DEM is 2D: each disc of
 charge ``q`` [C] stands for a row of toner along ``z`` with spacing ``D`` (the scene's depth

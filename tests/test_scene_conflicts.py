@@ -1,8 +1,9 @@
 """Scene inputs that would be silently ignored or that conflict are refused on load.
 
-Reference for every test here: the scene-file rule (docs/scene_keys.md, top) that a key given
-twice, or one without effect under the other values, is an error whose one-line message names
-both keys (or both positions) and what to do; the CLI exits with code 2 before writing output.
+Reference for every test here: the scene-file rule (docs/user-guide/scene_keys.md, top) that a
+key given twice, or one without effect under the other values, is an error whose one-line
+message names both keys (or both positions) and what to do; the CLI exits with code 2 before
+writing output.
 """
 
 from __future__ import annotations
@@ -572,11 +573,12 @@ def test_threads_must_be_positive(capsys, value):
 
 
 def test_scene_key_reference_is_current():
-    """docs/scene_keys.md is what `python -m taichi_dem --schema` prints (regenerate it with
-    that command when a key changes). Reference: the schema declared in taichi_dem.config."""
+    """docs/user-guide/scene_keys.md is what `python -m taichi_dem --schema` prints (regenerate
+    it with that command when a key changes). Reference: the schema declared in
+    taichi_dem.config."""
     from pathlib import Path
 
     from taichi_dem.config import schema_markdown
 
-    doc = Path(__file__).resolve().parent.parent / "docs" / "scene_keys.md"
+    doc = Path(__file__).resolve().parent.parent / "docs" / "user-guide" / "scene_keys.md"
     assert doc.read_text() == schema_markdown() + "\n"

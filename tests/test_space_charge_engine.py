@@ -115,7 +115,7 @@ def test_single_charge_image_force(width):
     F = -q lambda / (4 eps0 h) cot(pi y / h) (strip_field.self_image_field_y, checked
     against the image series) plus its periodic copies (strip_field.self_field), within 1e-4,
     from touching the OPC to touching the roll, zero at mid-gap (to 1e-12 of q lambda /
-    (4 eps0 h)); 9.757 nN at contact (docs/space_charge.md). No x force. Measured: 1e-15."""
+    (4 eps0 h)); 9.757 nN at contact (docs/physics/space_charge.md). No x force. Measured: 1e-15."""
     sim = Simulation(TONER, overrides=quiet_gap("{x: 0.0, y: 5.0e-5, radius: 4.0e-6}", width))
     q = sim.model.charge[0]
     scale = q * q / DEPTH / (4 * sf.EPS0 * H)  # q K: the force scale (zero at mid-gap)
@@ -196,7 +196,7 @@ def test_runtime_values_compile_nothing():
 
 def test_setup_modes_follow_the_tolerance():
     """The mode count is the smallest meeting the tolerance at the far distance (one bin of
-    floor(P / w) per cut-off): 37 for w = 20 um, 1e-4 (docs/space_charge.md)."""
+    floor(P / w) per cut-off): 37 for w = 20 um, 1e-4 (docs/physics/space_charge.md)."""
     s = load_scene(TONER, [f"forces.space_charge={{depth: {DEPTH}}}"])
     setup = space_charge_setup(s)
     assert setup.n_bins == 20 and setup.width_m == pytest.approx(20e-6)

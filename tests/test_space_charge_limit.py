@@ -2,7 +2,7 @@
 
 Between the grounded OPC (y = 0) and roll (y = h), a sheet of charge per area sigma at
 height y_c above the OPC adds sigma y_c / (eps0 h) to the field above it
-(strip_field.sheet_field_y; docs/space_charge.md), so a developed layer cancels the bias
+(strip_field.sheet_field_y; docs/physics/space_charge.md), so a developed layer cancels the bias
 field dV / h above it when its charge moment M = sum q y / (P D) = sigma y_c reaches eps0 dV.
 Uniform OPC potential (V_ch = 0) and a constant roll voltage dV throughout; Stokes drag on.
 """
@@ -131,7 +131,7 @@ def test_development_stops_with_space_charge_and_not_without():
     supply's charge at a distance d from the roll enters as sum q d / (P D)) does not reverse:
     M_dev - M_supply <= eps0 dV. Without space charge every toner develops (by 400 us). (The
     supply is itself charged: its field pushes its lowest toner off, and its lowest row is
-    held by the images of its own row, sigma_row / (2 eps0); docs/space_charge.md.)"""
+    held by the images of its own row, sigma_row / (2 eps0); docs/physics/space_charge.md.)"""
     width, n = 100e-6, 100
     supply = (
         f"particles=[{{kind: layer, count: {n}, radii: [{R}], material: toner, surface_y: {H}, "

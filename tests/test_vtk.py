@@ -320,7 +320,8 @@ def test_vtk_reader_particles_contacts_and_empty(tmp_path: Path) -> None:
 
 @pytest.mark.usefixtures("needs_vtk")
 def test_vtk_tube_pipeline_keeps_each_contact_force(tmp_path: Path) -> None:
-    """docs/paraview.md's contacts pipeline, in VTK: surface, cell-to-point data, tubes by force.
+    """docs/user-guide/paraview.md's contacts pipeline, in VTK: surface, cell-to-point data,
+    tubes by force.
 
     Reference: three contacts meeting at one centre with |F_n| = 1, 2, 3 N. Each line owns its end
     points, so after Cell Data to Point Data both ends of line k hold exactly F_k (shared centres

@@ -1,5 +1,5 @@
 # Development curve: developed mass per area on the image areas against the bias, with and
-# without space charge (docs/space_charge.md). Base: configs/toner_space_charge.yaml
+# without space charge (docs/physics/space_charge.md). Base: configs/toner_space_charge.yaml
 # shortened to 1200 toner over 4 image periods (1.6 mm) and one period of the roll voltage
 # (500 us); the +V part of the roll voltage (v_high, 0.3 of the period) is swept, the -300 V
 # part kept. forces.space_charge.enabled: false keeps the depth D for the masses per area.

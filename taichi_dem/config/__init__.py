@@ -2,8 +2,8 @@
 
 A scene is a YAML mapping (or a Python dict) that is checked on load into the dataclasses of
 :mod:`.scene`. Every key, its SI unit, its default and what it means is declared once, in the
-``field(metadata=...)`` of these dataclasses; ``docs/scene_keys.md`` is generated from them
-(``python -m taichi_dem --schema``).
+``field(metadata=...)`` of these dataclasses; ``docs/user-guide/scene_keys.md`` is generated
+from them (``python -m taichi_dem --schema``).
 
 Errors are :class:`SceneError` and always name the key path, the bad value and what would
 be valid.

@@ -116,7 +116,7 @@ class SpaceChargeConfig:
     """The toner's own field between the grounded OPC (y = 0) and roll (y = h = forces.
     electrostatic.gap), periodic in x with the box period: each disc of charge q is a row of
     toner along z, a line charge q / depth (2D strip Green's function with its electrode
-    images, docs/space_charge.md). Needs forces.electrostatic and domain.periodic_x."""
+    images, docs/physics/space_charge.md). Needs forces.electrostatic and domain.periodic_x."""
 
     depth: float = field(
         metadata=_meta(
@@ -179,7 +179,7 @@ class SpaceChargeConfig:
         metadata=_meta(
             "evaluate the field every K steps and keep it in between (multiple time stepping; "
             "the force lags by up to K - 1 steps: error ~K v dt / (toner spacing) of the field "
-            "at a toner moving at v, docs/space_charge.md)",
+            "at a toner moving at v, docs/physics/space_charge.md)",
             "steps",
             _refresh_steps,
             applies=_SC_ON,

@@ -34,7 +34,7 @@ class Distribution:
 
 @dataclass
 class ParticleGroup:
-    """A set of particles: kind 'pour', 'layer', 'list' or 'csv' (see docs/scene_keys.md)."""
+    """A set of particles: kind 'pour', 'layer', 'list' or 'csv' (docs/user-guide/scene_keys.md)."""
 
     kind: Literal["pour", "layer", "list", "csv"] = field(metadata=_meta("how to make them"))
     material: str | None = field(

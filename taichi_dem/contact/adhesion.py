@@ -13,7 +13,7 @@ surfaces that do not overlap do not attract (no long-range part).
 Measured adhesion of 7 um silica-coated toner is about 250 nN (DeJesus, Rimai, Stelter,
 Tombs, Weiss, J. Imaging Sci. Technol. 52 (2008) 010503): w = 250 nN / (2 pi 3.5 um) =
 0.011 J/m^2 for a toner on a flat; at such values no field of the development gap (tens of
-nN on a toner) detaches toner (docs/space_charge.md).
+nN on a toner) detaches toner (docs/physics/space_charge.md).
 """
 
 import math

@@ -1,7 +1,7 @@
 """Space charge: F = q E_sc, the field of all other toner and of the toner's own images in the
 grounded electrodes (beyond the paper; its conclusion names toner-toner Coulomb forces).
 
-Model (docs/space_charge.md): 2D like the applied field of Eqs. 32-38. Each disc of charge q
+Model (docs/physics/space_charge.md): 2D like the applied field of Eqs. 32-38. Each disc of charge q
 stands for a row of toner along z with spacing D (``forces.space_charge.depth``), a line
 charge lambda = q / D [C/m], in the strip 0 < y < h between the OPC (y = 0) and the roll
 (y = h = ``forces.electrostatic.gap``), both grounded for this part of the field (their
