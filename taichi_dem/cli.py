@@ -202,6 +202,8 @@ def _main(args: argparse.Namespace, t0: float) -> int:
     if args.check:
         sim = _simulation(args, scene, Path(args.resume) if args.resume else None)
         _describe(args, scene, sim, est)
+        for w in sim.warnings:  # a run prints them (once) with its summary
+            print(f"warning: {w}", file=sys.stderr)
         return 0
     from .output_folder import FolderLock, prepare_folder
     from .runner import run_scene

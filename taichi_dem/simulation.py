@@ -24,7 +24,7 @@ import numpy as np
 from . import flags as P
 from . import integrate, partition, tables
 from .checks import check_friction, check_particles
-from .config import SceneConfig, SceneError, load_scene
+from .config import SceneConfig, SceneError, load_scene, scene_warnings
 from .config.scene import PARALLEL_FROM
 from .engine import Engine, engine_for
 from .generate import ParticleArrays, build_particles_and_rng
@@ -174,7 +174,7 @@ class Simulation:
                 f"got {sim.dt:g} s; the contact stability limit is {dt_lim:.4g} s ({what}); "
                 f"use dt <= {dt_lim:.4g} or set simulation.allow_unstable_dt: true",
             )
-        self.warnings = precision_warnings(
+        self.warnings = scene_warnings(scene) + precision_warnings(
             scene, self.model.lattice, float(self.particles.radius.min())
         )
         self.arch = init_taichi(arch, sim.precision, threads)

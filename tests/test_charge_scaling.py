@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_dem import SceneError, load_scene
+from taichi_dem import load_scene
+from taichi_dem.config import scene_warnings
 from taichi_dem.generate import build_particles
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,8 +65,12 @@ def test_surface_scaling_of_a_list_group():
     assert q.sum() / m.sum() == pytest.approx(0.02, rel=1e-12)
 
 
-def test_charge_scaling_without_charge_is_refused():
-    """charge_scaling on a group without charge_to_mass has no effect and is refused."""
+def test_charge_scaling_without_charge_warns():
+    """charge_scaling on a group without charge_to_mass has no effect: one warning naming
+    both keys (the project's rule: no-effect values warn, conflicts are errors)."""
     over = ["particles.0.charge_to_mass=null", "particles.0.charge_scaling=surface"]
-    with pytest.raises(SceneError, match=r"particles.0.charge_scaling: .*no effect"):
-        load_scene(TONER, over)
+    ws = scene_warnings(load_scene(TONER, over))
+    assert len(ws) == 1 and ws[0].startswith(
+        "particles.0.charge_scaling: got 'surface', which has no effect with "
+        "particles.0.charge_to_mass = null"
+    ), ws

@@ -1,9 +1,12 @@
-"""Scene inputs that would be silently ignored or that conflict are refused on load.
+"""Scene inputs that conflict are refused on load; inputs without effect are warned about.
 
-Reference for every test here: the scene-file rule (docs/user-guide/scene_keys.md, top) that a
-key given twice, or one without effect under the other values, is an error whose one-line
-message names both keys (or both positions) and what to do; the CLI exits with code 2 before
-writing output.
+Reference for every test here: the scene-file rule (docs/user-guide/scene_keys.md, top). Two
+keys that set the same thing (a key given twice, steps beside periods, radii beside
+radius_distribution, ...) are an error whose one-line message names both keys (or both
+positions) and what to do; the CLI exits with code 2 before writing output. A key without
+effect under the other values is ignored with a one-line warning naming both keys, printed
+once and listed in summary.json (the project brief's rule: no-effect values warn, conflicts
+are errors).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import yaml
 
 from taichi_dem import SceneError, load_scene
 from taichi_dem.cli import main
+from taichi_dem.config import scene_warnings
 from taichi_dem.generate import build_particles
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -82,6 +86,19 @@ def _refused(scene: Any, *parts: str, overrides: list[str] | None = None) -> str
         assert part in text, text
     assert "\n" not in text
     return text
+
+
+def _warned(scene: Any, *parts: str, overrides: list[str] | None = None) -> str:
+    """Load (and build the particles of) a scene: it loads, with exactly one warning, one line
+    holding every part; return it."""
+    s = load_scene(scene, overrides)
+    build_particles(s)
+    ws = scene_warnings(s)
+    assert len(ws) == 1, ws
+    for part in parts:
+        assert part in ws[0], ws[0]
+    assert "\n" not in ws[0]
+    return ws[0]
 
 
 def _cli_refused(capsys: pytest.CaptureFixture[str], tmp_path: Path, *args: str) -> str:
@@ -227,19 +244,22 @@ LIST_ONLY_WRONG = [
 
 @pytest.mark.parametrize("key,value", LIST_ONLY_WRONG)
 def test_pour_layer_and_csv_keys_on_a_list_group(key, value):
-    """Every pour/layer/csv key on a list group is refused, naming the key and the kind."""
-    _refused(
+    """Every pour/layer/csv key on a list group has no effect: one warning naming the key and
+    the kind; the group is the list's one row."""
+    _warned(
         _scene(_list(**{key: value}), forces=FIELD),
         f"particles.0.{key}: got ",
-        "which has no effect with particles.0.kind = 'list'",
+        "which has no effect with particles.0.kind = 'list'; ignored",
         f"({key} applies only with kind: ",
     )
+    s = load_scene(_scene(_list(**{key: value}), forces=FIELD))
+    assert build_particles(s).n == 1
 
 
 @pytest.mark.parametrize("key,value", [("velocity", [1.0, 0.0]), ("count", 5), ("items", [ROW])])
 def test_wrong_keys_on_a_csv_group(tmp_path, key, value):
-    """velocity, count and items on a csv group are refused."""
-    _refused(
+    """velocity, count and items on a csv group: one warning each."""
+    _warned(
         _scene(_csv(tmp_path, **{key: value})),
         f"particles.0.{key}: got ",
         "which has no effect with particles.0.kind = 'csv'",
@@ -248,30 +268,51 @@ def test_wrong_keys_on_a_csv_group(tmp_path, key, value):
 
 @pytest.mark.parametrize("key,value", [("items", [ROW]), ("file", "p.csv")])
 def test_list_and_csv_keys_on_a_pour_group(key, value):
-    """items and file on a pour group are refused."""
-    _refused(_scene(_pour(**{key: value})), f"particles.0.{key}: got ", "kind = 'pour'")
+    """items and file on a pour group: one warning; the pour's 3 particles are made."""
+    _warned(_scene(_pour(**{key: value})), f"particles.0.{key}: got ", "kind = 'pour'")
+    assert build_particles(load_scene(_scene(_pour(**{key: value})))).n == 3
 
 
 @pytest.mark.parametrize(
     "key,value", [("surface_y", 0.0), ("side", "below"), ("x_range", [0.0, 1.0]), ("gap", 0.0)]
 )
 def test_layer_keys_on_a_pour_group(key, value):
-    """Layer-only keys on a pour group are refused (also a value equal to the default)."""
-    _refused(
+    """Layer-only keys on a pour group warn (also a value equal to the default)."""
+    _warned(
         _scene(_pour(**{key: value})),
         f"particles.0.{key}: got ",
         "which has no effect with particles.0.kind = 'pour'",
-        f"({key} applies only with kind: 'layer')",
+        f"({key} applies only with kind: 'layer'; remove it or set it to null to silence this)",
     )
 
 
 def test_pour_key_on_a_layer_group():
-    """The pour region on a layer group is refused."""
-    _refused(
+    """The pour region on a layer group warns."""
+    _warned(
         _scene(_layer(region=[0.0, 0.0, 1.0, 1.0])),
         "particles.0.region: got [0.0, 0.0, 1.0, 1.0], which has no effect with "
         "particles.0.kind = 'layer'",
     )
+
+
+def test_switching_a_group_to_list_needs_no_other_change():
+    """The issue's case: --set particles.0.kind=list on the packing scene, with the pour's
+    keys and simulation.seed left in place, loads; each key left without effect is one
+    warning (count, radii, fractions, region, seed), and the group is the list's one row."""
+    s = load_scene(
+        PACKING,
+        ["particles.0.kind=list", "particles.0.items=[{x: 0.0, y: 0.1, radius: 0.01}]"],
+    )
+    assert build_particles(s).n == 1
+    ws = scene_warnings(s)
+    keys = sorted(w.split(":", 1)[0] for w in ws)
+    assert keys == sorted(
+        [
+            "simulation.seed",
+            *(f"particles.0.{k}" for k in ("count", "radii", "fractions", "region")),
+        ]
+    ), ws
+    assert all("has no effect" in w and "\n" not in w for w in ws)
 
 
 def test_null_counts_as_not_given():
@@ -288,6 +329,7 @@ def test_null_counts_as_not_given():
         ],
     )
     assert build_particles(s).n == 1
+    assert scene_warnings(s) == []
 
 
 # ----------------------------------------------------------------------------- set twice
@@ -395,8 +437,8 @@ def test_overrides_that_overlap(overrides, message):
         (
             ["contact.restitution=0.8"],
             "contact.restitution: got 0.8, which has no effect with contact.damping = "
-            "'critical'; remove it or set it to null (restitution applies only with damping: "
-            "'restitution')",
+            "'critical'; ignored (restitution applies only with damping: 'restitution'; remove "
+            "it or set it to null to silence this)",
         ),
         (
             ["contact.linear_stiffness=1e6"],
@@ -404,12 +446,13 @@ def test_overrides_that_overlap(overrides, message):
             "'hertz'",
         ),
         (
-            ["contact.tangential=false"],
-            "contact.rotation: got true, which has no effect with contact.tangential = false",
+            ["contact.tangential=false", "contact.rotation=true"],
+            "contact.rotation: got true, which has no effect with contact.tangential = false, "
+            "contact.rolling = null",
         ),
         (
-            ["output.video=false"],
-            "output.fps: got 25, which has no effect with output.video = false",
+            ["output.video=false", "output.fps=30"],
+            "output.fps: got 30, which has no effect with output.video = false",
         ),
         (
             ["walls=[{kind: segment, p0: [0, 0], p1: [1, 0], normal: [0, 1], material: wall}]"],
@@ -433,63 +476,99 @@ def test_overrides_that_overlap(overrides, message):
             "particles.0.radius_distribution.distribution = 'normal'",
         ),
         (
-            [
-                "particles.0.radii=null",
-                "particles.0.fractions=null",
-                "particles.0.radius_distribution={distribution: normal, mean: 0.008, std: 0.001, "
-                "min: 0.009, max: 0.007}",
-            ],
-            "particles.0.radius_distribution.max: got 0.007; must be >= "
-            "particles.0.radius_distribution.min = 0.009",
-        ),
-        (
             ["particles.0.charge_to_mass=0.02"],
             "particles.0.charge_to_mass: got 0.02, which has no effect without an enabled "
-            "forces.electrostatic field",
+            "forces.electrostatic field; ignored",
         ),
         (["base_dir=/tmp"], "base_dir: got '/tmp', which has no effect: no particles.*.file"),
     ],
 )
-def test_values_without_effect_on_packing(tmp_path, capsys, overrides, message):
-    """Values that the chosen options make ineffective are refused by the CLI (exit 2)."""
-    args = [a for o in overrides for a in ("--set", o)]
-    err = _cli_refused(capsys, tmp_path, str(PACKING), *args)
-    assert message in err
+def test_values_without_effect_on_packing(overrides, message):
+    """Values that the chosen options make ineffective load with one warning naming both
+    keys."""
+    _warned(PACKING, message, overrides=overrides)
+
+
+def test_clip_range_is_still_an_error():
+    """A bad value is bad input whatever else is given: max below min of a distribution is
+    refused."""
+    _refused(
+        PACKING,
+        "particles.0.radius_distribution.max: got 0.007; must be >= "
+        "particles.0.radius_distribution.min = 0.009",
+        overrides=[
+            "particles.0.radii=null",
+            "particles.0.fractions=null",
+            "particles.0.radius_distribution={distribution: normal, mean: 0.008, std: 0.001, "
+            "min: 0.009, max: 0.007}",
+        ],
+    )
+
+
+def test_turning_frames_off_needs_no_other_change():
+    """The issue's sweep case: output.png and output.video false on the packing scene, whose
+    file gives output.fps: 25, loads with one warning (fps has no effect); with fps not given
+    there is none."""
+    _warned(
+        PACKING,
+        "output.fps: got 25, which has no effect with output.video = false",
+        overrides=["output.png=false", "output.video=false"],
+    )
+    s = load_scene(PACKING, ["output.png=false", "output.video=false", "output.fps=null"])
+    assert scene_warnings(s) == []
+
+
+def test_space_charge_keys_with_the_field_disabled():
+    """The issue's sweep over forces.space_charge.enabled: the space-charge scene with
+    enabled false loads; its refresh_every (and every other key of the field it gives) is one
+    warning each, naming enabled."""
+    s = load_scene(
+        ROOT / "configs" / "toner_space_charge.yaml", ["forces.space_charge.enabled=false"]
+    )
+    ws = scene_warnings(s)
+    assert any(
+        w.startswith("forces.space_charge.refresh_every: got 2, which has no effect with "
+                     "forces.space_charge.enabled = false")
+        for w in ws
+    ), ws  # fmt: skip
+    assert all(w.startswith("forces.space_charge.") and "enabled = false" in w for w in ws), ws
 
 
 def test_field_keys_with_the_field_disabled():
-    """With forces.electrostatic.enabled false, field values are refused; frequency is
-    allowed only to turn periods into time."""
-    _refused(
-        TONER,
-        "forces.electrostatic.gap: got 0.0002, which has no effect with "
-        "forces.electrostatic.enabled = false",
-        overrides=["forces.electrostatic.enabled=false"],
-    )
+    """With forces.electrostatic.enabled false, field values warn; frequency warns unless it
+    turns periods into time."""
+    s = load_scene(TONER, ["forces.electrostatic.enabled=false"])
+    ws = scene_warnings(s)
+    gap = "forces.electrostatic.gap: got 0.0002, which has no effect with "
+    assert any(w.startswith(gap + "forces.electrostatic.enabled = false") for w in ws), ws
+    # every warning names the switch: the field's keys, and the toner's Q/M without a field
+    assert all("enabled = false" in w or "without an enabled forces.electrostatic" in w
+               for w in ws), ws  # fmt: skip
     es = "forces.electrostatic={enabled: false, half_period: 2.0e-4, frequency: 10.0}"
     base = ["particles.0.charge_to_mass=null"]
-    _refused(
+    _warned(
         TONER,
         "forces.electrostatic.frequency: got 10.0, which has no effect with "
-        "forces.electrostatic.enabled = false and no forces.electrostatic.periods",
+        "forces.electrostatic.enabled = false and no forces.electrostatic.periods; ignored",
         overrides=[*base, es, "simulation.end_time=1e-4"],
     )
     s = load_scene(TONER, [*base, es.replace("}", ", periods: 1}")])
     assert s.simulation.end_time == pytest.approx(0.1)
+    assert scene_warnings(s) == []
 
 
 def test_seed_without_random_groups():
-    """simulation.seed with only list/csv groups (nothing is drawn) is refused."""
-    _refused(
+    """simulation.seed with only list/csv groups (nothing is drawn) warns; the issue's case."""
+    _warned(
         _scene(_list(), simulation={"dt": 1e-6, "steps": 10, "seed": 3}),
         "simulation.seed: got 3, which has no effect: no particle group is drawn at random",
     )
 
 
 def test_group_material_when_every_row_names_its_own():
-    """A group material that every list item overrides is refused, naming an item's key."""
+    """A group material that every list item overrides warns, naming an item's key."""
     g = _list(items=[{**ROW, "material": "p"}])
-    _refused(
+    _warned(
         _scene(g),
         "particles.0.material: got 'p', which has no effect: every row names its own material "
         "(particles.0.items.0.material = 'p', ...)",
@@ -497,12 +576,42 @@ def test_group_material_when_every_row_names_its_own():
 
 
 def test_row_charge_without_field():
-    """A per-item charge without an electrostatic field is refused."""
-    _refused(
+    """A per-item charge without an electrostatic field warns."""
+    _warned(
         _scene(_list(items=[{**ROW, "charge": 1e-9}])),
         "particles.0.items.0.charge: got 1e-09, which has no effect without an enabled "
         "forces.electrostatic field",
     )
+
+
+def test_warning_printed_once_and_listed_in_summary(tmp_path, capsys):
+    """A run of a scene with a value without effect (contact.restitution beside critical
+    damping) completes; its warning is on stderr exactly once and in summary.json's
+    warnings."""
+    out = tmp_path / "out"
+    args = ["--set", "simulation.end_time=null", "--set", "simulation.steps=20"]
+    args += ["--set", "output.frames=1", "--set", "output.video=false"]
+    args += ["--set", "contact.restitution=0.8", "--out", str(out)]
+    rc = main([str(PACKING), *args])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    text = "contact.restitution: got 0.8, which has no effect with contact.damping = 'critical'"
+    assert err.count(text) == 1, err
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    assert [w for w in summary["warnings"] if text in w] == [
+        w for w in summary["warnings"] if w.startswith("contact.")
+    ]
+    assert sum(text in w for w in summary["warnings"]) == 1
+
+
+def test_check_prints_the_warnings(capsys):
+    """--check (which runs nothing) prints each warning once."""
+    assert main([str(PACKING), "--check", "--set", "contact.restitution=0.8"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: contact.restitution: got 0.8, which has no effect") == 1, err
 
 
 # ----------------------------------------------------------------------------- names and files

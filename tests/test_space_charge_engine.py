@@ -14,6 +14,7 @@ import pytest
 
 from taichi_dem import SceneError, Simulation, checkpoint, load_scene
 from taichi_dem import strip_field as sf
+from taichi_dem.config import scene_warnings
 from taichi_dem.forces.space_charge import space_charge_setup
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -219,20 +220,29 @@ def test_setup_modes_follow_the_tolerance():
          r"forces.space_charge: needs an enabled forces.electrostatic"),
         (["forces.space_charge={depth: 8.0e-6, cutoff: 2.0e-4}"],
          r"forces.space_charge.cutoff: got 0.0002 m, too long .* cutoff <= 0.000133333 m"),
-        (["forces.space_charge={depth: 8.0e-6, enabled: false, cutoff: 1.0e-5}"],
-         r"forces.space_charge.cutoff: .*no effect"),
         (["forces.space_charge={cutoff: 1.0e-5}"], r"forces.space_charge.depth: missing"),
         (["forces.space_charge={depth: 8.0e-6, n_sub: 5}"], r"forces.space_charge.n_sub: .*1, 2"),
         (["forces.space_charge={depth: 8.0e-6, refresh_every: 0}"],
          r"forces.space_charge.refresh_every: .*whole number of steps, 1 to 1000000"),
-        (["forces.space_charge={depth: 8.0e-6, enabled: false, refresh_every: 2}"],
-         r"forces.space_charge.refresh_every: .*no effect"),
     ],
 )  # fmt: skip
 def test_scene_checks(over, match):
     """Bad forces.space_charge sections are refused with one line naming the key."""
     with pytest.raises(SceneError, match=match):
         load_scene(TONER, over)
+
+
+@pytest.mark.parametrize("key,value", [("cutoff", "1.0e-5"), ("refresh_every", "2")])
+def test_keys_of_a_disabled_field_warn(key, value):
+    """A key of a disabled forces.space_charge has no effect: the scene loads with one
+    warning naming the key and enabled (the project's rule: no-effect values warn)."""
+    sc = f"forces.space_charge={{depth: 8.0e-6, enabled: false, {key}: {value}}}"
+    s = load_scene(TONER, [sc])
+    ws = scene_warnings(s)
+    assert len(ws) == 1 and ws[0].startswith(
+        f"forces.space_charge.{key}: got {value.replace('1.0e-5', '1e-05')}, which has no "
+        "effect with forces.space_charge.enabled = false"
+    ), ws
 
 
 def _field(sim: Simulation) -> np.ndarray:

@@ -10,7 +10,7 @@ import yaml
 
 from .errors import SceneError
 from .scene import SceneConfig
-from .schema import _build, given, reference_markdown
+from .schema import _build, given, reference_markdown, warnings_of
 from .validate import _validate
 from .yaml_io import load_yaml_file, yaml_load, yaml_problem
 
@@ -107,6 +107,7 @@ def load_scene(
     """Load and validate a scene from a YAML file path or a dict; raises SceneError.
 
     A file scene's ``name`` defaults to the file name and its ``base_dir`` to its folder.
+    Values that have no effect are ignored; :func:`scene_warnings` lists them.
     """
     base_dir = "."
     stem = None
@@ -136,6 +137,13 @@ def load_scene(
 
 #: the resolved raw scene (overrides applied, name and base_dir set) kept on a loaded scene
 SOURCE = "_scene_source"
+
+
+def scene_warnings(scene: SceneConfig) -> list[str]:
+    """The warnings of a loaded scene: one line per value that has no effect under the other
+    values (it is ignored), naming both keys. A run prints each once and lists them in
+    summary.json."""
+    return warnings_of(scene)
 
 
 def scene_source(scene: SceneConfig) -> dict[str, Any]:

@@ -1,8 +1,9 @@
 """Semantic checks of a built scene: what the types alone cannot say (cross-key rules).
 
-Besides ranges and required combinations, a value that has no effect under the chosen options
-is refused, naming both keys (per-key conditions are declared as ``applies`` in the schema;
-the cross-section ones are here and in :mod:`.validate_particles`).
+Besides ranges and required combinations: two values that set the same thing are refused,
+naming both keys; a value that has no effect under the chosen options is ignored with a
+warning naming both keys (:func:`.schema.warn`; per-key conditions are declared as ``applies``
+in the schema, the cross-section ones are here and in :mod:`.validate_particles`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 
 from .errors import SceneError
 from .scene import SceneConfig
-from .schema import given
+from .schema import given, warn
 from .validate_particles import _vec2, check_particles
 
 #: scene names: they become a folder (renders/<name>) and a file (<name>.mp4)
@@ -60,10 +61,11 @@ def _check_run_length(s: SceneConfig) -> None:
             "missing; give simulation.end_time, simulation.steps or forces.electrostatic.periods",
         )
     if es is not None and not es.enabled and given(es, "frequency") and periods is None:
-        raise SceneError(
+        warn(
+            s,
             "forces.electrostatic.frequency",
             f"got {es.frequency!r}, which has no effect with forces.electrostatic.enabled = "
-            "false and no forces.electrostatic.periods; remove it",
+            "false and no forces.electrostatic.periods; ignored",
         )
     if es is not None and periods is not None:
         sim.end_time = periods / es.frequency
@@ -226,20 +228,22 @@ def _check_without_effect(s: SceneConfig) -> None:
     """Scene-wide keys that have no effect with the chosen particle groups."""
     kinds = [g.kind for g in s.particles]
     if given(s.simulation, "seed") and not any(k in ("pour", "layer") for k in kinds):
-        raise SceneError(
+        warn(
+            s,
             "simulation.seed",
             f"got {s.simulation.seed}, which has no effect: no particle group is drawn at random "
             f"(particles.*.kind are {', '.join(sorted(set(kinds)))}; seed applies to pour and "
-            "layer groups); remove it",
+            "layer groups); ignored",
         )
     relative_csv = any(
         g.kind == "csv" and not Path(g.file or "/").is_absolute() for g in s.particles
     )
     if given(s, "base_dir") and not relative_csv:
-        raise SceneError(
+        warn(
+            s,
             "base_dir",
             f"got {s.base_dir!r}, which has no effect: no particles.*.file (kind: csv) is a "
-            "relative path; remove it",
+            "relative path; ignored",
         )
 
 

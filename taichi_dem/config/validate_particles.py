@@ -1,9 +1,10 @@
 """Semantic checks of the particle groups and of their list items and CSV rows.
 
-Per-kind keys (count on a list group, region on a layer, ...) are refused by the schema's
-``applies`` declarations; here: required keys per kind, values that are set twice (radii and
-radius_distribution, a group Q/M and per-row charges, ...) and values without effect (charges
-without an electrostatic field). CSV files are read here, so a bad file stops the load.
+Per-kind keys (count on a list group, region on a layer, ...) are ignored with a warning by the
+schema's ``applies`` declarations; here: required keys per kind, values that are set twice
+(radii and radius_distribution, a group Q/M and per-row charges, ...: errors) and values
+without effect (charges without an electrostatic field: warnings). CSV files are read here, so
+a bad file stops the load.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from .errors import SceneError
 from .files import csv_path, read_csv_rows
 from .particles import Distribution, ParticleGroup
 from .scene import SceneConfig
-from .schema import given
+from .schema import given, warn
 
 
 def _vec2(v: list[float] | None, path: str) -> None:
@@ -70,10 +71,11 @@ def check_rows(s: SceneConfig, g: ParticleGroup, p: str, rows: list[tuple[str, A
                     "(remove the per-row charges or the group's charge_to_mass)",
                 )
             if not field_on(s):
-                raise SceneError(
+                warn(
+                    s,
                     f"{where}.charge",
                     f"got {row['charge']!r}, which has no effect without an enabled "
-                    "forces.electrostatic field; remove it",
+                    "forces.electrostatic field; ignored",
                 )
     own = [(w, r["material"]) for w, r in mappings if _is_given(r, "material")]
     for where, mat in own:
@@ -81,10 +83,11 @@ def check_rows(s: SceneConfig, g: ParticleGroup, p: str, rows: list[tuple[str, A
             names = list(s.materials)
             raise SceneError(f"{where}.material", f"unknown material {mat!r}; defined: {names}")
     if g.material is not None and mappings and len(own) == len(rows):
-        raise SceneError(
+        warn(
+            s,
             f"{p}.material",
             f"got {g.material!r}, which has no effect: every row names its own material "
-            f"({own[0][0]}.material = {own[0][1]!r}, ...); remove one of them",
+            f"({own[0][0]}.material = {own[0][1]!r}, ...); ignored",
         )
 
 
@@ -97,10 +100,11 @@ def _check_group(s: SceneConfig, g: ParticleGroup, p: str) -> None:
     if not field_on(s):
         for key in ("charge_to_mass", "charge_to_mass_distribution"):
             if given(g, key):
-                raise SceneError(
+                warn(
+                    s,
                     f"{p}.{key}",
                     f"got {getattr(g, key)!r}, which has no effect without an enabled "
-                    "forces.electrostatic field; remove it",
+                    "forces.electrostatic field; ignored",
                 )
     if g.kind in ("pour", "layer"):
         if g.count is None:
