@@ -113,6 +113,9 @@ def _error_code(exc: BaseException) -> int:
     from .runner import Interrupted
 
     sim_mod = sys.modules.get("taichi_dem.simulation")
+    ck_mod = sys.modules.get("taichi_dem.checkpoint")
+    if ck_mod is not None and isinstance(exc, ck_mod.CheckpointError):
+        return _fail(2, str(exc))
     if isinstance(exc, SceneError):
         print(f"scene error: {exc}", file=sys.stderr)
         return 2
@@ -158,18 +161,30 @@ def _output_folder(args: argparse.Namespace, scene: Any) -> tuple[Path, str, str
     return Path("renders") / scene.name, "the default folder", scene.name
 
 
-def _simulation(args: argparse.Namespace, scene: Any, resume: Path | None) -> Any:
-    """A new Simulation of the scene, or one continuing the run in the folder resume."""
+def _simulation(
+    args: argparse.Namespace, scene: Any, resume: Path | None
+) -> tuple[Any, dict[str, Any] | None]:
+    """A new Simulation of the scene, or one continuing the run in the folder resume (from
+    its newest intact checkpoint: damaged newer ones are named, and set aside when the
+    folder's lock is held) and where it came from."""
     if resume is None:
         from .simulation import Simulation
 
-        return Simulation(scene, arch=args.arch, threads=args.threads)
+        return Simulation(scene, arch=args.arch, threads=args.threads), None
     from . import checkpoint
 
-    path = checkpoint.latest(resume)
-    if path is None:
-        raise FolderError(f"--resume {str(resume)!r}: no checkpoint in {resume}/checkpoints")
-    return checkpoint.restore(path, scene, arch=args.arch, threads=args.threads)
+    path, contents, damaged = checkpoint.resume_point(resume)
+    if damaged:
+        kept = "" if args.check else " (renamed *.npz.damaged)"
+        print(
+            "--resume: "
+            + "; ".join(f"{e.file.name} cannot be read: {e.why}" for e in damaged)
+            + f"; resuming from {path.name}, the newest intact checkpoint{kept}",
+            file=sys.stderr,
+        )
+        if not args.check:
+            checkpoint.set_aside(damaged)
+    return checkpoint.restore_run(path, scene, args.arch, args.threads, contents)
 
 
 def _describe(args: argparse.Namespace, scene: Any, sim: Any, est: Any) -> None:
@@ -200,7 +215,7 @@ def _main(args: argparse.Namespace, t0: float) -> int:
     scene = load_scene(args.scene, args.overrides)
     est = resources.check(scene)
     if args.check:
-        sim = _simulation(args, scene, Path(args.resume) if args.resume else None)
+        sim, _ = _simulation(args, scene, Path(args.resume) if args.resume else None)
         _describe(args, scene, sim, est)
         for w in sim.warnings:  # a run prints them (once) with its summary
             print(f"warning: {w}", file=sys.stderr)
@@ -218,7 +233,7 @@ def _main(args: argparse.Namespace, t0: float) -> int:
         note = prepare_folder(out, args.overwrite, bool(args.resume), default_for, key)
         if note:
             print(note, file=sys.stderr)
-        sim = _simulation(args, scene, out if args.resume else None)
+        sim, origin = _simulation(args, scene, out if args.resume else None)
         _describe(args, scene, sim, est)
         summary = run_scene(
             sim,
@@ -229,6 +244,7 @@ def _main(args: argparse.Namespace, t0: float) -> int:
             resume=bool(args.resume),
             startup_s=time.perf_counter() - t0 - sim.setup_seconds,
             lock=lock,
+            origin=origin,
         )
     if not args.quiet:
         keep: dict[str, Any] = {

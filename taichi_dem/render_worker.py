@@ -9,6 +9,9 @@ from typing import Any
 
 from .workers import detach
 
+#: prefix of a line on the error queue that is a warning (the run goes on)
+WARNING = "warning: "
+
 
 def render_worker(jobs: Any, errors: Any, own_process: bool, setup: dict[str, Any]) -> None:
     """Render worker (:func:`taichi_dem.workers.start`): draw, save and encode frames until
@@ -20,6 +23,8 @@ def render_worker(jobs: Any, errors: Any, own_process: bool, setup: dict[str, An
     renderer = FrameRenderer(setup["view"])
     video = VideoWriter(setup["video"], fps=setup["fps"]) if setup["video"] else None
     failed = False
+    if video is not None and setup.get("video_prefix"):
+        _copy_prefix(video, setup["video_prefix"], errors)
     parent = setup["parent_pid"] if own_process else os.getppid()
     while True:
         try:
@@ -59,6 +64,40 @@ def render_worker(jobs: Any, errors: Any, own_process: bool, setup: dict[str, An
     except Exception as exc:
         errors.put(f"finalising {setup['video']}: {_describe(exc)}")
     errors.put("done")
+
+
+def _copy_prefix(video: Any, prefix: dict[str, Any], errors: Any) -> None:
+    """Start a resumed run's video with the frames of the earlier video it keeps (decoded in
+    order; the earlier file is removed after). A video that cannot be read is a warning: the
+    new one then starts at the checkpoint."""
+    import imageio.v2 as iio
+
+    path = Path(prefix["path"])
+    wanted = set(prefix["frames"])
+    copied = 0
+    try:
+        reader = iio.get_reader(path, format="FFMPEG")  # type: ignore[arg-type]
+        try:
+            for k, frame in enumerate(reader):
+                if k in wanted:
+                    video.append(frame)
+                    copied += 1
+                if k >= max(wanted, default=-1):
+                    break
+        finally:
+            reader.close()
+    except Exception as exc:
+        errors.put(
+            f"{WARNING}{video.path.name}: the earlier video could not be read "
+            f"({_describe(exc)}); this one starts at frame {prefix['until']}"
+        )
+    else:
+        if copied < len(wanted):
+            errors.put(
+                f"{WARNING}{video.path.name}: the earlier video held {copied} of the "
+                f"{len(wanted)} frames before the checkpoint"
+            )
+    path.unlink(missing_ok=True)
 
 
 def _describe(exc: BaseException) -> str:

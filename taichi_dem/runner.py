@@ -109,12 +109,15 @@ def run_scene(
     resume: bool = False,
     startup_s: float = 0.0,
     lock: FolderLock | None = None,
+    origin: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run the scene to its end writing every output; returns the summary dict.
 
     lock: the output folder's lock, held and the folder prepared by the caller (the command
     line takes it before it reads a checkpoint); None: taken here before the folder is
-    cleaned (overwrite) or written. Raises BlowUpError / CapacityError (the run stopped),
+    cleaned (overwrite) or written. origin: of a resumed run, the checkpoint's scene and step
+    (:func:`taichi_dem.checkpoint.restore_run`; its outputs are continued at the new run
+    length and output settings). Raises BlowUpError / CapacityError (the run stopped),
     OutputError (a write failed), Interrupted (a signal) or FolderError (unusable or busy
     folder) after finishing the outputs.
     """
@@ -126,15 +129,22 @@ def run_scene(
         if lock is None:
             prepare_folder(out, overwrite, resume)
         with Signals(quiet) as signals:
-            return _run(sim, out, quiet, gui, resume, startup_s, signals)
+            return _run(sim, out, quiet, gui, resume, startup_s, signals, origin)
 
 
 def _run(
-    sim: Any, out: Path, quiet: bool, gui: bool, resume: bool, startup_s: float, signals: Signals
+    sim: Any,
+    out: Path,
+    quiet: bool,
+    gui: bool,
+    resume: bool,
+    startup_s: float,
+    signals: Signals,
+    origin: dict[str, Any] | None,
 ) -> dict[str, Any]:
     s = sim.scene
     total = s.simulation.n_steps
-    run = Run(sim, out, total, quiet=quiet, resumed=resume)
+    run = Run(sim, out, total, quiet=quiet, resumed=resume, origin=origin)
     for w in getattr(sim, "warnings", []):
         run.warn(w)
     ops = operations_for(sim, total, gui)

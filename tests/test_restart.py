@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import FLOOR, scene
 
-from taichi_dem import BlowUpError, Simulation, checkpoint
+from taichi_dem import BlowUpError, Simulation, checkpoint, load_scene
 from taichi_dem.cli import main
 from taichi_dem.runtime import init_taichi
 
@@ -147,20 +147,19 @@ def test_cli_resume_continues_a_run_to_the_same_final_state(tmp_path):
 
 
 def test_resume_refuses_another_scene(tmp_path):
-    """--resume with a scene that differs from the checkpoint's (here its end time) is
-    refused, naming the key."""
-    sim = Simulation(PACKING, overrides=["simulation.end_time=0.01"])
+    """--resume with a scene that differs from the checkpoint's in a physics key (here a
+    friction coefficient) is refused, naming the key; the run length may differ (issue 26)."""
+    sim = Simulation(PACKING, overrides=["simulation.end_time=0.01", "friction.particle/wall=0.2"])
     sim.advance(10)
     out = tmp_path / "run"
     (out / "checkpoints").mkdir(parents=True)
     checkpoint.save(sim, out / "checkpoints" / "checkpoint_000000000010.npz")
     with pytest.raises(
-        Exception, match="differs from the one of checkpoint .* at simulation.end_time"
+        Exception, match="differs from the one of checkpoint .* at friction.particle/wall;"
     ):
-        checkpoint.restore(
-            checkpoint.latest(out),
-            scene=str(PACKING),
-        )
+        checkpoint.restore(checkpoint.latest(out), scene=str(PACKING))
+    longer = load_scene(PACKING, ["simulation.end_time=0.02", "friction.particle/wall=0.2"])
+    assert checkpoint.restore(checkpoint.latest(out), scene=longer).step_count == 10
 
 
 def test_blowup_restores_the_full_state_of_the_step_before(tmp_path):

@@ -48,6 +48,8 @@ class Run:
     total_steps: int
     quiet: bool = False
     resumed: bool = False
+    #: of a resumed run: {"scene": the checkpoint's raw scene, "step": its step, "path": file}
+    origin: dict[str, Any] | None = None
     status: str = "running"
     summary: dict[str, Any] = field(default_factory=dict)
     output_seconds: float = 0.0
@@ -90,22 +92,67 @@ class Operation:
 
 
 class CsvSeries:
-    """A CSV time series in the output folder, one row per sample, flushed as written (a
-    failed run keeps its rows); on a resumed run the rows of earlier steps (column 1 is the
-    step) are kept and those beyond the checkpoint dropped."""
+    """A CSV time series in the output folder, one row per sample (column 1: the step) every
+    `period` steps, flushed as written (a failed run keeps its rows).
 
-    def __init__(self, name: str, header: list[str]) -> None:
-        self.name, self.header = name, header
+    On a resumed run the rows a run never stopped would hold before the checkpoint's step are
+    kept (steps below it at multiples of the period, which may differ from the earlier run's:
+    :mod:`.carry`) and the rest dropped; damaged rows (a partial last row of a killed run,
+    garbage) are dropped and named in a warning, and so are the samples before the checkpoint
+    that the file lacks."""
+
+    def __init__(self, name: str, header: list[str], period: int = 1) -> None:
+        self.name, self.header, self.period = name, header, max(1, period)
         self._file: Any = None
         self._csv: Any = None
+
+    def _kept_rows(self, run: Run, path: Path) -> list[list[str]]:
+        step = run.sim.step_count
+        if not path.exists():
+            if step > 0:
+                run.warn(f"{path} was missing: the samples before step {step} are not in it")
+            return []
+        rows: list[list[str]] = []
+        bad: list[str] = []
+        with path.open(newline="", encoding="utf-8", errors="replace") as fh:
+            reader = csv.reader(fh)
+            try:
+                for r in reader:
+                    if reader.line_num == 1 or not r:
+                        continue
+                    try:
+                        s = int(r[1])
+                        for cell in r:
+                            if cell:
+                                float(cell)
+                    except (ValueError, IndexError):
+                        s = -1
+                    if len(r) != len(self.header) or s < 0:
+                        bad.append(f"line {reader.line_num}: {','.join(r)[:40]!r}")
+                    elif s < step and s % self.period == 0:
+                        rows.append(r)
+            except csv.Error as exc:
+                bad.append(f"line {reader.line_num}: {exc} (the rest of the file)")
+        if bad:
+            run.warn(
+                f"{path}: {len(bad)} damaged row(s) dropped ({bad[0]}"
+                f"{', ...' if len(bad) > 1 else ''}); samples from step {step} on are written "
+                "again"
+            )
+        have = {int(r[1]) for r in rows}
+        lack = [k for k in range(0, step, self.period) if k not in have]
+        if lack:
+            run.warn(
+                f"{path} lacks {len(lack)} of the {-(-step // self.period)} samples before step "
+                f"{step} (every {self.period} steps; first missing: step {lack[0]}): the earlier "
+                "run did not write them"
+            )
+        return rows
 
     def open(self, run: Run) -> list[list[str]]:
         """Start the file; returns the rows kept from a resumed run."""
         path = run.out / self.name
-        rows: list[list[str]] = []
-        if run.resumed and path.exists():
-            with path.open(newline="") as fh:
-                rows = [r for r in list(csv.reader(fh))[1:] if r and int(r[1]) < run.sim.step_count]
+        rows = self._kept_rows(run, path) if run.resumed else []
         try:
             self._file = path.open("w", newline="")
             self._csv = csv.writer(self._file)

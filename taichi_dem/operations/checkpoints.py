@@ -2,7 +2,8 @@
 
 Written every ``output.checkpoint_every`` steps, and at the first trigger after every
 ``output.checkpoint_interval`` seconds of wall time (so a run killed by SIGKILL or a power cut
-loses at most that much), and when a run stops early (interrupt, failure). Each file is
+loses at most that much), when a run stops early (interrupt, failure) and at the end of a
+completed run (so that ``--resume`` with a longer run length extends it). Each file is
 complete or absent (:func:`taichi_dem.checkpoint.atomic_write`); the two newest are kept.
 """
 
@@ -61,10 +62,13 @@ class Checkpoints(Operation):
             old.unlink()
 
     def finish(self, run: Run) -> None:
-        # a run stopped early leaves a restart point, unless writing is what failed (then the
-        # space goes to the summary and the last-good state; the periodic checkpoints remain)
+        # every run ends with a restart point (a completed one can be extended), unless
+        # writing is what failed (then the space goes to the summary and the last-good state;
+        # the periodic checkpoints remain)
         failed_writing = run.status.startswith("failed writing output")
-        if run.status != "completed" and run.sim.step_count > 0 and not failed_writing:
+        step = run.sim.step_count
+        done = self.last is not None and self.last.name == f"checkpoint_{step:012d}.npz"
+        if step > 0 and not failed_writing and not done:
             try:
                 self.write(run)
             except OutputError as exc:

@@ -34,7 +34,7 @@ class DevelopmentSeries(Operation):
     def __init__(self, period: int) -> None:
         self.trigger = Trigger(period=period, at_start=True, at_end=True)
         self.rows: list[list[str]] = []
-        self._series = CsvSeries("development.csv", HEADER)
+        self._series = CsvSeries("development.csv", HEADER, period)
 
     def attach(self, run: Run) -> None:
         self.rows = self._series.open(run)

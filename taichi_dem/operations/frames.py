@@ -20,7 +20,8 @@ import numpy as np
 
 from .. import workers
 from ..render import Band, SceneView
-from ..render_worker import render_worker
+from ..render_worker import WARNING, render_worker
+from . import carry
 from .base import Operation, OutputError, Run, Trigger
 
 
@@ -77,6 +78,7 @@ class Frames(Operation):
         self._worker: workers.Worker | None = None
         self._live: Any = None
         self._done = False
+        self._from_pngs = False  # a resumed run's video is remade from all PNG frames
 
     def _video_path(self, run: Run) -> Path:
         return run.out / f"{run.sim.scene.name}.mp4"
@@ -88,35 +90,72 @@ class Frames(Operation):
         frames = run.out / "frames"
         if self.png:
             frames.mkdir(exist_ok=True)
-        if run.resumed:
-            # frames beyond the checkpoint are redrawn; the video is remade from all PNGs
-            if self.png:
-                first = -(-sim.step_count // self.trigger.period)  # frames from this step on
-                for f in frames.glob("frame_*.png"):
-                    if int(f.stem.split("_")[1]) >= first:
-                        f.unlink()
-            vp = self._video_path(run)
-            if vp.exists():
-                vp.unlink()
+        prefix = self._carry(run, frames) if run.resumed else None
         self.view = scene_view(sim, o.image_width)
         colour, legend = size_classes(sim.particles.radius)
         self.colour = colour
+        # a resumed run with PNG frames of the whole run remakes its video from them at the end
+        video_here = self.video and not (run.resumed and self._from_pngs)
         setup = {
             "view": self.view,
             "radius": sim.particles.radius,
             "colour": colour,
             "legend": legend,
             "png_dir": str(frames) if self.png else None,
-            "video": str(self._video_path(run)) if self.video and not run.resumed else None,
+            "video": str(self._video_path(run)) if video_here else None,
+            "video_prefix": prefix,
             "fps": o.fps,
             "parent_pid": os.getpid(),
         }
-        if self.png or (self.video and not run.resumed):
+        if self.png or video_here:
             self._worker = workers.start(render_worker, (setup,), jobs=8)
         if self.gui:
             from .live_view import LiveView
 
             self._live = LiveView(sim, self.view)
+
+    def _carry(self, run: Run, frames: Path) -> dict[str, Any] | None:
+        """On a resumed run: keep (renumbered) the PNG frames a run never stopped would have
+        drawn before the checkpoint, remove the rest; decide where the video's earlier part
+        comes from: the PNGs, else the earlier video (the prefix of frames the render worker
+        copies from it), else nowhere (a warning says the video starts at the checkpoint)."""
+        step = run.sim.step_count
+        p_new = self.trigger.period
+        p_old = carry.old_period(run, lambda s: s.output.frames, p_new)
+        old = carry.old_scene(run)
+        old_png = old.output.png if old is not None else self.png
+        new_index = carry.index_map(run, p_old, p_new)
+        first = carry.first_index(step, p_new)
+        if frames.is_dir():
+            found = {int(f.stem.split("_")[1]): f for f in frames.glob("frame_*.png")}
+            kept = carry.renumber(found, new_index, lambda j: frames / f"frame_{j:05d}.png")
+            lack = carry.missing(set(kept), first)
+            if self.png and lack:
+                why = "output.png was off" if not old_png else "the earlier run did not draw them"
+                run.warn(
+                    f"frames/ lacks {len(lack)} of the {first} frames before step {step} "
+                    f"(first missing: frame_{lack[0]:05d}.png): {why}"
+                )
+        self._from_pngs = self.png and bool(old_png)
+        vp = self._video_path(run)
+        if not self.video or self._from_pngs:
+            if vp.exists():
+                vp.unlink()
+            return None
+        if not vp.exists():
+            if step > 0:
+                run.warn(f"{vp.name} starts at step {step}: the earlier run wrote no video")
+            return None
+        aside = vp.with_name(f".{vp.stem}.before.mp4")
+        os.replace(vp, aside)
+        n_old = carry.first_index(step, p_old) + 1
+        order = sorted((j, k) for k in range(n_old) if (j := new_index(k)) is not None)
+        if carry.missing({j for j, _ in order}, first):
+            run.warn(
+                f"{vp.name}: the earlier video lacks frames a run never stopped would have "
+                f"before step {step} (its frames were every {p_old} steps, now {p_new})"
+            )
+        return {"path": str(aside), "frames": [k for _, k in order], "until": first}
 
     def index(self, step: int) -> int:
         return step // self.trigger.period if self.trigger.period else 0
@@ -142,15 +181,15 @@ class Frames(Operation):
     def check(self, run: Run) -> None:
         if self._worker is None:
             return
-        msg = self._worker.error()
-        if msg is None:
-            if not self._worker.alive() and not self._done:
-                raise OutputError("the frame renderer stopped unexpectedly")
-            return
-        if msg == "done":
-            self._done = True
-            return
-        raise OutputError(f"writing {msg}")
+        while (msg := self._worker.error()) is not None:
+            if msg == "done":
+                self._done = True
+            elif msg.startswith(WARNING):
+                run.warn(msg[len(WARNING) :])
+            else:
+                raise OutputError(f"writing {msg}")
+        if not self._worker.alive() and not self._done:
+            raise OutputError("the frame renderer stopped unexpectedly")
 
     def finish(self, run: Run) -> None:
         if self._live is not None:
@@ -166,7 +205,9 @@ class Frames(Operation):
         w.stop(600)
         errors = []
         while (msg := w.error()) is not None:
-            if msg != "done":
+            if msg.startswith(WARNING):
+                run.warn(msg[len(WARNING) :])
+            elif msg != "done":
                 errors.append(msg)
         self._worker = None
         if errors and run.status in ("completed", "running"):
@@ -175,7 +216,7 @@ class Frames(Operation):
 
     def _remake_video(self, run: Run) -> None:
         """A resumed run's video, encoded from all PNG frames (the earlier one was partial)."""
-        if not (run.resumed and self.video and self.png):
+        if not (run.resumed and self.video and self._from_pngs):
             return
         from PIL import Image
 

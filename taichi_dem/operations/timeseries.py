@@ -1,8 +1,9 @@
 """timeseries.csv: time, step, kinetic energy, contacts, largest overlap / radius, per sample.
 
-Rows are flushed as they are written (a failed run keeps them); a resumed run drops the rows
-beyond its checkpoint's step. Also watches the kinetic energy: growth far beyond what the
-scene's forces can supply (a run that diverges without the blow-up guard) becomes a warning.
+Rows are flushed as they are written (a failed run keeps them); a resumed run keeps the rows
+before its checkpoint's step at its own sample period (:class:`.base.CsvSeries`). Also
+watches the kinetic energy: growth far beyond what the scene's forces can supply (a run that
+diverges without the blow-up guard) becomes a warning.
 """
 
 from __future__ import annotations
@@ -43,10 +44,13 @@ class TimeSeries(Operation):
         self.trigger = Trigger(period=period, at_start=True, at_end=True)
         self.max_overlap = 0.0
         self.max_energy = 0.0
-        self._series = CsvSeries("timeseries.csv", HEADER)
+        self._series = CsvSeries("timeseries.csv", HEADER, period)
 
     def attach(self, run: Run) -> None:
-        self._series.open(run)
+        kept = self._series.open(run)
+        # a resumed run's largest overlap and energy include the samples it keeps
+        self.max_energy = max([float(r[2]) for r in kept], default=0.0)
+        self.max_overlap = max([float(r[4]) for r in kept], default=0.0)
         self.scale = energy_scale(run.sim)
 
     def act(self, run: Run) -> None:

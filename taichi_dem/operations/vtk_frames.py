@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import vtk
+from . import carry
 from .base import Operation, OutputError, Run, Trigger
 
 
@@ -29,14 +30,41 @@ class VTKFrames(Operation):
         d = run.out / "vtk"
         try:
             d.mkdir(exist_ok=True)
-            self.pvd_p = vtk.PvdIndex(run.out / "particles.pvd", resume=run.resumed)
-            self.pvd_c = vtk.PvdIndex(run.out / "contacts.pvd", resume=run.resumed)
+            self.pvd_p = self._index(run, "particles")
+            self.pvd_c = self._index(run, "contacts")
         except OSError as exc:
             raise OutputError(f"writing {d}: {exc.strerror or exc}") from None
-        if run.resumed:
-            t = run.sim.time
-            for pvd in (self.pvd_p, self.pvd_c):
-                pvd.truncate(t)
+
+    def _index(self, run: Run, kind: str) -> vtk.PvdIndex:
+        """The .pvd index of one kind of file; on a resumed run with the frames a run never
+        stopped would have written before the checkpoint, renumbered to this run's period
+        (:mod:`.carry`), and the later files removed. A damaged index is rebuilt from the
+        files (a warning says so)."""
+        path = run.out / f"{kind}.pvd"
+        if not run.resumed:
+            return vtk.PvdIndex(path)
+        try:
+            pvd = vtk.PvdIndex(path, resume=True)
+        except ValueError as exc:
+            run.warn(f"{path} could not be read ({exc}); rebuilt from the files in vtk/")
+            pvd = vtk.PvdIndex(path)
+        step, dt = run.sim.step_count, run.sim.scene.simulation.dt
+        p_new = self.trigger.period
+        p_old = carry.old_period(run, lambda s: s.output.frames, p_new)
+        d = run.out / "vtk"
+        found = {int(f.stem.split("_")[1]): f for f in d.glob(f"{kind}_*.vtu")}
+        kept = carry.renumber(
+            found, carry.index_map(run, p_old, p_new), lambda j: d / f"{kind}_{j:05d}.vtu"
+        )
+        pvd.entries = [(j * p_new * dt, f"vtk/{kept[j].name}") for j in sorted(kept)]
+        pvd.truncate(step * dt)
+        lack = carry.missing(set(kept), carry.first_index(step, p_new))
+        if lack and kind == "particles":
+            run.warn(
+                f"vtk/ lacks {len(lack)} frames before step {step} (first missing: "
+                f"{kind}_{lack[0]:05d}.vtu): the earlier run did not write them"
+            )
+        return pvd
 
     def act(self, run: Run) -> None:
         sim = run.sim
