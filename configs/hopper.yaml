@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/user-guide/scene.schema.json
 # A curved hopper (issue 7: many walls): 150 glass beads poured into a funnel whose two
 # curved sides are polylines of 100 segments each (200 segments: circular arcs from the rim
 # at x = +-0.12 m, y = 0.40 m to the 40 mm orifice at y = 0.12 m, bulging 30 mm outward),

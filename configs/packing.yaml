@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/user-guide/scene.schema.json
 # Particle packing (Kim 2008, section 3.1, Table 1, Fig. 5).
 #
 # 149 glass-like particles of radii 0.01 m and 0.005 m fall under gravity into a vessel

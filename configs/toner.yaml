@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/user-guide/scene.schema.json
 # Mono-component non-contact development (Kim 2008, section 3.2, Table 2, Figs. 7-11).
 #
 # Geometry (Fig. 7, Fig. 10): the photoconductor (OPC) surface is the wall y = 0, the

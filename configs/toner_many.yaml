@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/user-guide/scene.schema.json
 # Beyond the paper (its conclusion's next steps): many toner of mixed size and Q/M, with
 # Stokes air drag, over a wider periodic region.
 #

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/user-guide/scene.schema.json
 # Space-charge-limited development (beyond the paper; issue 10, docs/physics/space_charge.md).
 #
 # The paper's gap, image pattern and roll voltage (configs/toner.yaml: h = 200 um, 2 L =

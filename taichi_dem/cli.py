@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .config import SceneError, load_scene, schema_markdown
+from .config import SceneError, load_scene, schema_json, schema_markdown
 from .output_folder import FolderError
 
 
@@ -86,7 +86,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="validate the scene, print its stability limit and memory estimate, and exit",
     )
-    p.add_argument("--schema", action="store_true", help="print the scene key reference")
+    p.add_argument(
+        "--schema",
+        nargs="?",
+        const="markdown",
+        choices=["markdown", "json"],
+        metavar="{markdown,json}",
+        help="print the scene key reference (markdown, the default) or the JSON Schema of "
+        "scene files (json: for editors, docs/user-guide/scene.schema.json) and exit",
+    )
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     return p
 
@@ -203,7 +211,7 @@ def _describe(args: argparse.Namespace, scene: Any, sim: Any, est: Any) -> None:
 
 def _main(args: argparse.Namespace, t0: float) -> int:
     if args.schema:
-        print(schema_markdown())
+        print(schema_json() if args.schema == "json" else schema_markdown())
         return 0
     if not args.scene:
         build_parser().print_usage(sys.stderr)

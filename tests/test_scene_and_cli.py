@@ -170,9 +170,19 @@ def test_gui_without_display_says_so(tmp_path, capsys, monkeypatch):
     assert "no display found" in capsys.readouterr().err
 
 
-def test_schema_documents_every_key(capsys):
-    """--schema prints a reference with every key of every section."""
+def test_schema_prints_the_reference(capsys):
+    """--schema prints the Markdown reference (schema_markdown, whose every key is checked
+    against the dataclasses in tests/test_json_schema.py), and --schema json the JSON Schema,
+    parseable JSON; an unknown format is an argparse error (exit 2) naming the choices."""
+    import json
+
+    from taichi_dem.config import schema_markdown
+
     assert main(["--schema"]) == 0
-    text = capsys.readouterr().out
-    for key in ("`dt`", "`youngs_modulus`", "`max_overlap_ratio`", "`periodic_x`", "`n_terms`"):
-        assert key in text
+    assert capsys.readouterr().out == schema_markdown() + "\n"
+    assert main(["--schema", "json"]) == 0
+    assert json.loads(capsys.readouterr().out)["title"] == "taichi_dem scene file"
+    with pytest.raises(SystemExit) as info:
+        main(["--schema", "xml"])
+    assert info.value.code == 2
+    assert "invalid choice: 'xml' (choose from 'markdown', 'json')" in capsys.readouterr().err

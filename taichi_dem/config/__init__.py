@@ -16,7 +16,14 @@ dataclasses), :mod:`.validate` and :mod:`.validate_particles` (semantic checks),
 
 from .errors import SceneError
 from .forces import DragConfig, ElectrostaticConfig, ForcesConfig, SpaceChargeConfig
-from .load import apply_overrides, load_scene, scene_source, scene_warnings, schema_markdown
+from .load import (
+    apply_overrides,
+    load_scene,
+    scene_source,
+    scene_warnings,
+    schema_json,
+    schema_markdown,
+)
 from .particles import Distribution, ParticleGroup
 from .scene import (
     ContactConfig,
@@ -50,6 +57,7 @@ __all__ = [
     "load_scene",
     "scene_source",
     "scene_warnings",
+    "schema_json",
     "schema_markdown",
     "yaml_load",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from .schema import _fraction, _meta, _non_negative, _positive
+from .schema import Range, _fraction, _meta, _non_negative, _positive
 
 
 @dataclass
@@ -96,16 +96,9 @@ class DragConfig:
     )
 
 
-def _sub_bins(v: int) -> str | None:
-    return None if 1 <= v <= 4 else "must be 1, 2, 3 or 4"
-
-
-def _open_fraction(v: float) -> str | None:
-    return None if 0 < v < 1 else "must be in (0, 1)"
-
-
-def _refresh_steps(v: int) -> str | None:
-    return None if 1 <= v <= 1_000_000 else "must be a whole number of steps, 1 to 1000000"
+_sub_bins = Range(lo=1, hi=4, text="must be 1, 2, 3 or 4")
+_open_fraction = Range(lo=0, hi=1, lo_open=True, hi_open=True, text="must be in (0, 1)")
+_refresh_steps = Range(lo=1, hi=1_000_000, text="must be a whole number of steps, 1 to 1000000")
 
 
 _SC_ON = ("enabled", (True,))

@@ -10,13 +10,21 @@ from typing import Literal
 from .errors import SceneError
 from .forces import ForcesConfig
 from .particles import ParticleGroup
-from .schema import ON, _fraction, _meta, _non_negative, _poisson, _positive, _restitution
+from .schema import (
+    ON,
+    Range,
+    _fraction,
+    _meta,
+    _non_negative,
+    _poisson,
+    _positive,
+    _restitution,
+)
 
 # ----------------------------------------------------------------------------- sections
 
 
-def _image_width(v: int) -> str | None:
-    return None if 16 <= v <= 16384 else "must be in [16, 16384] (pixels)"
+_image_width = Range(lo=16, hi=16384, text="must be in [16, 16384] (pixels)")
 
 
 #: particles from which the parallel layout on two or more CPU threads outruns one fused

@@ -75,24 +75,38 @@ def yaml_repr(value: Any) -> str:
     return repr(value)
 
 
-def _positive(v: Any) -> str | None:
-    return None if v > 0 else "must be > 0"
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """A range check declared once for the loader and the JSON Schema: ``lo``/``hi`` bounds
+    (``None``: none), open or closed; called with a value it returns the error text or None."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    text: str = ""
+
+    def __call__(self, v: Any) -> str | None:
+        ok = (self.lo is None or (v > self.lo if self.lo_open else v >= self.lo)) and (
+            self.hi is None or (v < self.hi if self.hi_open else v <= self.hi)
+        )
+        return None if ok else self.text
+
+    def json(self) -> dict[str, float]:
+        """The range as JSON Schema keywords (draft 7)."""
+        out: dict[str, float] = {}
+        if self.lo is not None:
+            out["exclusiveMinimum" if self.lo_open else "minimum"] = self.lo
+        if self.hi is not None:
+            out["exclusiveMaximum" if self.hi_open else "maximum"] = self.hi
+        return out
 
 
-def _non_negative(v: Any) -> str | None:
-    return None if v >= 0 else "must be >= 0"
-
-
-def _fraction(v: Any) -> str | None:
-    return None if 0 <= v <= 1 else "must be in [0, 1]"
-
-
-def _poisson(v: Any) -> str | None:
-    return None if -1 < v < 0.5 else "must be in (-1, 0.5)"
-
-
-def _restitution(v: Any) -> str | None:
-    return None if 0 < v <= 1 else "must be in (0, 1]"
+_positive = Range(lo=0, lo_open=True, text="must be > 0")
+_non_negative = Range(lo=0, text="must be >= 0")
+_fraction = Range(lo=0, hi=1, text="must be in [0, 1]")
+_poisson = Range(lo=-1, hi=0.5, lo_open=True, hi_open=True, text="must be in (-1, 0.5)")
+_restitution = Range(lo=0, hi=1, lo_open=True, text="must be in (0, 1]")
 
 
 # ----------------------------------------------------------------------------- generic loader
@@ -299,3 +313,112 @@ def reference_markdown(root: Any) -> str:
 
     emit(root, "", set())
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- JSON Schema
+
+#: the JSON Schema draft of :func:`json_schema` (the newest that YAML language servers read)
+JSON_SCHEMA_DRAFT = "http://json-schema.org/draft-07/schema#"
+
+
+def json_schema(root: Any, title: str, description: str = "") -> dict[str, Any]:
+    """A JSON Schema (draft 7) of the mapping ``root`` describes, from the same declarations
+    the loader reads: each key's type, enum of choices, range (:class:`Range` checks), unit,
+    default and meaning; unknown keys are not allowed, keys without a default are required,
+    and ``null`` is allowed where it means "the default". What the schema cannot say (cross-key
+    rules, values without effect, files, geometry) is checked by the loader alone, which is
+    therefore at least as strict: a scene it accepts is valid under this schema."""
+    defs: dict[str, Any] = {}
+
+    def of_type(tp: Any) -> dict[str, Any]:
+        origin = typing.get_origin(tp)
+        if origin in (Union, types.UnionType):
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            parts = [of_type(a) for a in args]
+            return parts[0] if len(parts) == 1 else {"anyOf": parts}
+        if origin is Literal:
+            return {"enum": list(typing.get_args(tp))}
+        if origin is list:
+            return {"type": "array", "items": of_type(typing.get_args(tp)[0])}
+        if origin is dict:
+            return {"type": "object", "additionalProperties": of_type(typing.get_args(tp)[1])}
+        if dataclasses.is_dataclass(tp):
+            return {"$ref": f"#/definitions/{section(tp)}"}
+        simple = {bool: "boolean", int: "integer", float: "number", str: "string"}
+        if tp in simple:
+            return {"type": simple[tp]}
+        if tp is Any:
+            return {}
+        raise TypeError(f"json_schema: unsupported schema type {tp!r}")
+
+    def with_range(s: dict[str, Any], check: Any) -> dict[str, Any]:
+        if check is None:
+            return s
+        if not isinstance(check, Range):
+            raise TypeError(f"json_schema: check {check!r} is not a Range (declare it as one)")
+        if s.get("type") == "array":
+            return {**s, "items": {**s["items"], **check.json()}}
+        if "anyOf" in s:  # a number or a section: the range applies to the number
+            return {"anyOf": [{**a, **check.json()} if "type" in a else a for a in s["anyOf"]]}
+        return {**s, **check.json()}
+
+    def nullable(s: dict[str, Any]) -> dict[str, Any]:
+        if "enum" in s:
+            return {**s, "enum": [*s["enum"], None]}
+        if isinstance(s.get("type"), str) and set(s) <= {"type", "items"} | _RANGE_KEYS:
+            return {**s, "type": [s["type"], "null"]}
+        if set(s) == {"anyOf"}:
+            return {"anyOf": [*s["anyOf"], {"type": "null"}]}
+        return {"anyOf": [s, {"type": "null"}]}
+
+    def properties(cls: Any) -> tuple[dict[str, Any], list[str]]:
+        hints = typing.get_type_hints(cls)
+        props: dict[str, Any] = {}
+        required: list[str] = []
+        for f in dataclasses.fields(cls):
+            meta = f.metadata
+            s = with_range(of_type(hints[f.name]), meta.get("check"))
+            doc, unit = meta.get("doc", ""), meta.get("unit", "")
+            has_default = not (
+                f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+            )
+            if has_default:
+                s = nullable(s)  # null: the default applies
+                if f.default is not dataclasses.MISSING and f.default is not None:
+                    s["default"] = f.default
+            else:
+                required.append(f.name)
+            text = f"{doc} [{unit}]" if unit else doc
+            props[f.name] = {"description": text, **s, **({"x-unit": unit} if unit else {})}
+        return props, required
+
+    def section(cls: Any) -> str:
+        name = cls.__name__
+        if name not in defs:
+            defs[name] = {}  # placeholder: a recursive reference finds it
+            props, required = properties(cls)
+            defs[name] = {
+                "type": "object",
+                "description": " ".join((cls.__doc__ or "").split()),
+                "properties": props,
+                "additionalProperties": False,
+                **({"required": required} if required else {}),
+            }
+        return name
+
+    props, required = properties(root)
+    out: dict[str, Any] = {
+        "$schema": JSON_SCHEMA_DRAFT,
+        "title": title,
+        "description": description or " ".join((root.__doc__ or "").split()),
+        "type": "object",
+        "properties": props,
+        "additionalProperties": False,
+    }
+    if required:
+        out["required"] = required
+    out["definitions"] = dict(sorted(defs.items()))
+    return out
+
+
+_RANGE_KEYS = {"minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"}
