@@ -89,11 +89,18 @@ class StripGeometry:
         gap_m: ``h`` [m], OPC (``y = 0``) to development roll (``y = h``).
         period_m: ``P`` [m], x-period of the box, or None for an infinite strip.
         tol: relative truncation tolerance of the periodic copies (``copies_needed``).
+        layer: the OPC's dielectric layer over the grounded substrate
+            (:class:`taichi_dem.layered_strip.Layer`; None: the bare conductor at ``y = 0``).
+        row_spacing_m: ``T`` [m]: each disc is a row of point charges along z at this spacing
+            (:mod:`taichi_dem.point_rows`; the line charge ``lambda = q / T`` is its far
+            field); None: each disc is the line charge ``lambda`` itself.
     """
 
     gap_m: float
     period_m: float | None = None
     tol: float = 1e-15
+    layer: Any = None
+    row_spacing_m: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.gap_m) and self.gap_m > 0.0):
@@ -104,6 +111,18 @@ class StripGeometry:
             )
         if not 0.0 < self.tol < 1.0:
             raise ValueError(f"StripGeometry.tol must satisfy 0 < tol < 1, got {self.tol!r}")
+        if self.row_spacing_m is not None and not (
+            math.isfinite(self.row_spacing_m) and self.row_spacing_m > 0.0
+        ):
+            raise ValueError(
+                f"StripGeometry.row_spacing_m must be a positive length or None, got "
+                f"{self.row_spacing_m!r}"
+            )
+
+    @property
+    def plain(self) -> bool:
+        """True for line charges over the bare conductor (the closed forms alone)."""
+        return (self.layer is None or self.layer.conductor) and self.row_spacing_m is None
 
     @property
     def n_copies(self) -> int:
@@ -284,6 +303,8 @@ def field(
     t = _as_points(targets_xy, "targets_xy", geom)
     s = _as_points(sources_xy, "sources_xy", geom)
     lam = np.broadcast_to(np.asarray(lam_C_per_m, dtype=np.float64), (s.shape[0],))
+    if not geom.plain:
+        return _general_sum(t, s, lam, geom, None)
     return _sum_sources(t, s, lam, geom, "field", exclude_self=False)
 
 
@@ -337,6 +358,8 @@ def field_at_particles(
     pts = _as_points(xy, "xy", geom)
     lam = np.broadcast_to(np.asarray(lam_C_per_m, dtype=np.float64), (pts.shape[0],)).copy()
     idx = np.arange(pts.shape[0]) if targets is None else np.asarray(targets, dtype=np.int64)
+    if not geom.plain:
+        return _general_sum(pts[idx], pts, lam, geom, idx)
     out = np.empty((idx.size, 2))
     # exclude_self needs target i to be source i: evaluate in target-sorted blocks
     for k0 in range(0, idx.size, 256):
@@ -394,3 +417,127 @@ def toner_per_length_limit_per_m(sigma_C_m2: float, q_C: float, depth_m: float) 
     if not (math.isfinite(depth_m) and depth_m > 0.0):
         raise ValueError(f"depth_m must be a positive length, got {depth_m!r}")
     return sigma_C_m2 * depth_m / q_C
+
+
+# --------------------------------------------------------------------------------------------
+# the general model: a dielectric OPC layer and/or rows of point charges (float64 reference)
+# --------------------------------------------------------------------------------------------
+#: pairs closer than this in x get the layer's correction by quadrature, farther ones the
+#: eigenmode series (L4) (both exact; they agree to 1e-14, tests/test_layered_strip.py)
+_QUAD_X_M = 60e-6
+#: the reference's reach of the rows' screened term, in row spacings (phi(6) ~ 1e-16)
+_ROW_REACH_U = 6.0
+
+
+def _line_field_general(
+    targets: FloatArray, sources: FloatArray, lam: FloatArray, geom: StripGeometry,
+    self_idx: np.ndarray | None,
+) -> FloatArray:  # fmt: skip
+    """Line-charge field of the strip with the layer: conductor closed form (G3) plus the
+    layer's correction (quadrature) for the minimum image within ``_QUAD_X_M``, the
+    eigenmode series (L4) for the rest and for every other periodic copy."""
+    from . import layered_strip as ls
+
+    layer = geom.layer if geom.layer is not None else ls.BARE
+    h = geom.gap_m
+    if layer.conductor:
+        g0 = StripGeometry(h, geom.period_m, geom.tol)
+        if self_idx is None:
+            return _sum_sources(targets, sources, lam, g0, "field", exclude_self=False)
+        return field_at_particles(sources, lam, g0, targets=self_idx)
+    period = geom.period_m
+    quad_x = _QUAD_X_M if period is None else min(_QUAD_X_M, 0.5 * period)
+    n_modes = ls.modes_for_tolerance(h, layer, quad_x, 1e-15)
+    k, norm = ls.eigenmodes(h, layer, n_modes)
+    single = StripGeometry(h, None)
+    out = np.zeros((targets.shape[0], 2))
+    for i in range(targets.shape[0]):
+        xt, yt = targets[i]
+        dx = xt - sources[:, 0]
+        if period is not None:
+            dx = dx - period * np.round(dx / period)
+        mine = np.zeros(sources.shape[0], dtype=bool)
+        if self_idx is not None:
+            mine[self_idx[i]] = True
+        near = (np.abs(dx) < quad_x) & ~mine
+        far = ~near & ~mine
+        if near.any():
+            pts = np.column_stack([xt - dx[near], sources[near, 1]])  # the minimum images
+            e = _sum_sources(targets[i : i + 1], pts, lam[near], single, "field", False)[0]
+            qx, qy = ls.delta_field(dx[near], yt, pts[:, 1], h, layer)
+            out[i] += e + np.array([lam[near] @ qx, lam[near] @ qy])
+        if far.any():
+            ex, ey = ls.modal_field(dx[far], yt, sources[far, 1], h, layer, n_modes)
+            out[i] += np.array([lam[far] @ ex, lam[far] @ ey])
+        if mine.any():  # the own images: cot formula plus the layer's correction at dx = 0
+            j = int(self_idx[i])  # type: ignore[index]
+            out[i, 1] += float(self_image_field_y(yt, lam[j], h))
+            qx, qy = ls.delta_field(0.0, yt, yt, h, layer)
+            out[i, 1] += lam[j] * float(qy)
+        if period is not None:  # every copy m != 0 by (L4), summed in closed form
+            # sum over m >= 1 of e^{-k (m P + dx)} (copies left of the target, E_x > 0) and
+            # e^{-k (m P - dx)} (right of it), |dx| <= P / 2
+            one_r = -np.expm1(-k * period)
+            e_left = np.exp(-np.outer(period + dx, k)) / one_r
+            e_right = np.exp(-np.outer(period - dx, k)) / one_r
+            sx = e_left - e_right
+            sy = e_left + e_right
+            p0 = np.sin(np.outer(h - sources[:, 1], k)) * lam[:, None] / (2.0 * EPS0 * norm)
+            out[i, 0] += float(np.sum(np.sin(k * (h - yt)) * p0 * sx))
+            out[i, 1] += float(np.sum(np.cos(k * (h - yt)) * p0 * sy))
+    return out
+
+
+def _row_term(
+    targets: FloatArray, sources: FloatArray, q: FloatArray, geom: StripGeometry,
+    self_idx: np.ndarray | None,
+) -> FloatArray:  # fmt: skip
+    """The rows' screened term (R3) of :mod:`taichi_dem.point_rows`: ``q phi(rho / T)
+    rho_vec / (4 pi eps0 rho^3)`` for every image row (:func:`layered_strip.image_system`)
+    within ``6 T`` of the target (the direct row of the target's own disc excluded)."""
+    from . import layered_strip as ls
+    from . import point_rows as pr
+
+    t_row = float(geom.row_spacing_m)  # type: ignore[arg-type]
+    layer = geom.layer if geom.layer is not None else ls.BARE
+    reach = _ROW_REACH_U * t_row
+    sig, off, wgt = ls.image_system(geom.gap_m, layer, reach)
+    period = geom.period_m
+    out = np.zeros((targets.shape[0], 2))
+    shifts = [0.0]
+    if period is not None:
+        mmax = int(math.ceil(reach / period)) + 1
+        shifts = [m * period for m in range(-mmax, mmax + 1)]
+    for i in range(targets.shape[0]):
+        xt, yt = targets[i]
+        dx0 = xt - sources[:, 0]
+        if period is not None:
+            dx0 = dx0 - period * np.round(dx0 / period)
+        for sh in shifts:
+            dx = dx0 + sh
+            for s_, o_, w_ in zip(sig, off, wgt):
+                dy = yt - (s_ * sources[:, 1] + o_)
+                r2 = dx * dx + dy * dy
+                sel = r2 < reach * reach
+                if self_idx is not None and s_ == 1.0 and o_ == 0.0 and sh == 0.0:
+                    sel[self_idx[i]] = False
+                if not sel.any():
+                    continue
+                r = np.sqrt(r2[sel])
+                f = w_ * q[sel] * pr.phi(r / t_row) / (4.0 * math.pi * EPS0 * r**3)
+                out[i, 0] += float(f @ dx[sel])
+                out[i, 1] += float(f @ dy[sel])
+    return out
+
+
+def _general_sum(
+    targets: FloatArray, sources: FloatArray, lam: FloatArray, geom: StripGeometry,
+    self_idx: np.ndarray | None,
+) -> FloatArray:  # fmt: skip
+    """Field [V/m] at targets: the line-charge field of the strip with the layer, plus (for
+    rows) the screened term; ``self_idx``: target i is source ``self_idx[i]`` (its own
+    images and copies counted, itself not)."""
+    out = _line_field_general(targets, sources, lam, geom, self_idx)
+    if geom.row_spacing_m is not None:
+        out += _row_term(targets, sources, lam * geom.row_spacing_m, geom, self_idx)
+    return out

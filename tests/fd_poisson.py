@@ -87,3 +87,83 @@ def solve(
     ey = np.zeros_like(phi)
     ey[1:ny] = -(phi[2:] - phi[:-2]) / (2.0 * dy)
     return GridSolution(np.arange(nx) * dx, np.arange(ny + 1) * dy, phi, ex, ey)
+
+
+def solve_layered(
+    xy: np.ndarray,
+    lam: np.ndarray,
+    period: float,
+    h: float,
+    d: float,
+    kappa: float,
+    nx: int,
+    ny: int,
+    s: float,
+    sigma_surface: np.ndarray | None = None,
+    v_roll: float = 0.0,
+) -> GridSolution:
+    """Solve ``-div(eps_r grad phi) = rho / eps0`` with a dielectric layer, independently of
+    the code under test: grounded substrate ``phi = 0`` at ``y = -d``, layer ``-d < y < 0``
+    of relative permittivity ``kappa``, air ``0 < y < h``, the roll at ``y = h`` held at
+    ``v_roll``; periodic in ``x``. Nodes ``x_i = i P / n_x``, ``y_j = -d + j dy`` with
+    ``dy = h / ny`` (``d`` must be a whole number of ``dy``, so ``y = 0`` is a node row).
+
+    Finite volumes: each vertical face lies wholly in one medium (its permittivity); the
+    x-coefficient of a node is the mean of its cell's two halves (``(1 + kappa) / 2`` on the
+    interface row), which is second order for an interface on a grid line. Line charges
+    ``lam`` [C/m] at ``xy`` (in the air) are smoothed as in :func:`solve`;
+    ``sigma_surface`` [C/m^2], one value per ``x_i``, is a surface charge on ``y = 0`` (a
+    node source ``sigma / dy``). Returns the solution on the air rows ``y = 0 .. h``
+    (``GridSolution.y[0] = 0``), fields by central differences (one-sided from above on the
+    OPC row)."""
+    dx, dy = period / nx, h / ny
+    nd = int(round(d / dy))
+    if abs(nd * dy - d) > 1e-9 * dy:
+        raise ValueError("d must be a whole number of dy = h / ny")
+    if np.any(xy[:, 1] - s <= 0.0) or np.any(xy[:, 1] + s >= h):
+        raise ValueError("every smoothed charge must lie inside the air gap: s < y < h - s")
+    nrow = nd + ny + 1  # rows j = 0 (substrate) .. nd + ny (roll)
+    y = -d + np.arange(nrow) * dy
+    rho = np.zeros((nrow, nx))
+    rho[nd:] = charge_density(xy, lam, period, h, nx, ny, s)
+    if sigma_surface is not None:
+        rho[nd] += np.asarray(sigma_surface, dtype=np.float64) / dy
+    eps_face = np.where(0.5 * (y[1:] + y[:-1]) < 0.0, kappa, 1.0)  # between rows j, j+1
+    eps_node = np.where(y < 0.0, kappa, 1.0)
+    eps_node[nd] = 0.5 * (1.0 + kappa)
+    n_in = nrow - 2  # unknown rows 1 .. nrow-2
+    main, rows, cols, vals = [], [], [], []
+    idx = np.arange(n_in * nx).reshape(n_in, nx)
+    rhs = rho[1:-1].ravel() / EPS0
+    for jj in range(n_in):
+        j = jj + 1
+        ex = eps_node[j] / dx**2
+        up, dn = eps_face[j] / dy**2, eps_face[j - 1] / dy**2
+        r = idx[jj]
+        rows += [r, r, r]
+        cols += [r, np.roll(r, -1), np.roll(r, 1)]
+        vals += [np.full(nx, 2 * ex + up + dn), np.full(nx, -ex), np.full(nx, -ex)]
+        if jj + 1 < n_in:
+            rows.append(r)
+            cols.append(idx[jj + 1])
+            vals.append(np.full(nx, -up))
+        else:
+            rhs[r] += up * v_roll
+        if jj > 0:
+            rows.append(r)
+            cols.append(idx[jj - 1])
+            vals.append(np.full(nx, -dn))
+    del main
+    a = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(n_in * nx, n_in * nx),
+    )
+    phi = np.zeros((nrow, nx))
+    phi[-1] = v_roll
+    phi[1:-1] = spla.spsolve(a.tocsc(), rhs).reshape(n_in, nx)
+    air = phi[nd:]
+    ex_ = -(np.roll(air, -1, axis=1) - np.roll(air, 1, axis=1)) / (2.0 * dx)
+    ey_ = np.zeros_like(air)
+    ey_[1:-1] = -(air[2:] - air[:-2]) / (2.0 * dy)
+    ey_[0] = -(-3.0 * air[0] + 4.0 * air[1] - air[2]) / (2.0 * dy)
+    return GridSolution(np.arange(nx) * dx, y[nd:], air, ex_, ey_)
