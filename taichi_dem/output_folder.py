@@ -248,3 +248,40 @@ def _replace_default(out: Path, present: list[Path], name: str, key: str) -> str
         f"{where}: replacing the outputs of the previous run of {name} ({status}{steps}); "
         "give --out DIR to keep a run's outputs"
     )
+
+
+class SpaceReserve:
+    """Space held on the output folder's file system (a file of zeros, ``.reserve``) while a
+    run writes, released just before its last files (the final or last-good state and the
+    summary) are written: when the disk fills, those still fit.
+
+    bytes_: what to hold. Raises OSError (ENOSPC) when the space is not there at the start."""
+
+    def __init__(self, out: Path, bytes_: int) -> None:
+        self.path = out / ".reserve"
+        self.bytes = int(bytes_)
+        chunk = b"\0" * (1 << 20)
+        try:
+            with self.path.open("wb") as fh:
+                left = self.bytes
+                while left > 0:
+                    fh.write(chunk[: min(left, len(chunk))])
+                    left -= len(chunk)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError:
+            self.release()
+            raise
+
+    def release(self) -> None:
+        try:
+            self.path.unlink()
+        except OSError:
+            pass
+
+
+def reserve_bytes(particles: int) -> int:
+    """What the last files of a run of n particles need: state_last_good.npz (six float64
+    and two int32 arrays, about 56 B per particle), fates.csv (about 100 B per toner) and
+    summary.json, with 512 KiB to spare."""
+    return particles * (56 + 100) + (512 << 10)

@@ -58,12 +58,27 @@ def render_worker(jobs: Any, errors: Any, own_process: bool, setup: dict[str, An
         except Exception as exc:  # reported to the main process, which stops the run
             errors.put(f"frame {index} ({path or setup['video']}): {_describe(exc)}")
             failed = True
-    try:
-        if video is not None:
-            video.close()
-    except Exception as exc:
-        errors.put(f"finalising {setup['video']}: {_describe(exc)}")
+    if video is not None:
+        _finalise(video, errors, failed, bool(setup["png_dir"]))
     errors.put("done")
+
+
+def _finalise(video: Any, errors: Any, failed: bool, png: bool) -> None:
+    """Finalise the video; one that cannot be is removed, never left unplayable (a warning
+    says so; the error stops the run unless an earlier one did)."""
+    from .video import is_complete
+
+    try:
+        video.close()
+        return
+    except Exception as exc:
+        if not failed:
+            errors.put(f"finalising {video.path}: {_describe(exc)}")
+        why = _describe(exc)
+    if video.path.exists() and not is_complete(video.path):
+        video.path.unlink()
+        rest = "the PNG frames in frames/ are kept" if png else "this run has no video"
+        errors.put(f"{WARNING}{video.path.name} removed: it could not be finalised ({why}); {rest}")
 
 
 def _copy_prefix(video: Any, prefix: dict[str, Any], errors: Any) -> None:
@@ -103,4 +118,6 @@ def _copy_prefix(video: Any, prefix: dict[str, Any], errors: Any) -> None:
 def _describe(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.strerror:
         return f"{exc.strerror} (errno {exc.errno})"
+    if isinstance(exc, OSError):
+        return str(exc)
     return f"{type(exc).__name__}: {exc}"

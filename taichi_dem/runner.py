@@ -25,7 +25,15 @@ from typing import Any
 
 from .checkpoint import atomic_write
 from .operations import Operation, OutputError, Run, operations_for
-from .output_folder import OWNED, OWNED_DIRS, FolderError, FolderLock, prepare_folder
+from .output_folder import (
+    OWNED,
+    OWNED_DIRS,
+    FolderError,
+    FolderLock,
+    SpaceReserve,
+    prepare_folder,
+    reserve_bytes,
+)
 from .progress import Progress
 
 __all__ = [
@@ -166,6 +174,13 @@ def _run(
     compile_s = step_s = 0.0
     failure: BaseException | None = None
     try:
+        reserve = SpaceReserve(out, reserve_bytes(sim.n))
+    except OSError as exc:
+        raise OutputError(
+            f"{out}: no space for the run's final state and summary "
+            f"({reserve_bytes(sim.n):,} bytes): {exc.strerror or exc}"
+        ) from None
+    try:
         for op in ops:
             run.timed(op.attach, run)
         for op in ops:
@@ -201,9 +216,15 @@ def _run(
     finally:
         signals.finishing = True
         progress.close()
-        for op in ops:
+        # the last files (state, summary) after the space reserve is released: they fit
+        order: list[Operation | None] = [o for o in ops if not o.finish_last]
+        order += [None, *[o for o in ops if o.finish_last]]
+        for fin in order:
+            if fin is None:
+                reserve.release()
+                continue
             try:
-                run.timed(op.finish, run)
+                run.timed(fin.finish, run)
             except BaseException as exc:  # keep finishing the others
                 run.warn(f"finishing outputs: {exc}")
                 if failure is None:

@@ -139,3 +139,46 @@ def kept(before: dict[str, int], out: Path) -> list[str]:
     """The files of a snapshot that are gone or shrank (a running run only adds and grows)."""
     now = snapshot(out)
     return [k for k, size in before.items() if now.get(k, -1) < size]
+
+
+class SmallDisk:
+    """A folder on a file system of `size` bytes that fills up: a tmpfs mounted there where
+    the machine allows it (root), else a file-size limit for the run (RLIMIT_FSIZE: a write
+    beyond `size` in one file fails with EFBIG), also a real OS write failure. Use as a
+    context manager; preexec is the subprocess hook that sets the limit (None with tmpfs)."""
+
+    def __init__(self, folder: Path, size: int) -> None:
+        self.folder, self.size = folder, size
+        self.mounted = False
+        self.preexec: Any = None
+
+    def __enter__(self) -> SmallDisk:
+        self.folder.mkdir(parents=True)
+        r = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={self.size}", "tmpfs", str(self.folder)],
+            capture_output=True,
+        )
+        self.mounted = r.returncode == 0
+        if not self.mounted:
+            size = self.size
+
+            def limit() -> None:
+                import resource
+                import signal
+
+                signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+                resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+
+            self.preexec = limit
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.mounted:
+            subprocess.run(["umount", "-l", str(self.folder)], capture_output=True)
+
+
+def our_lines_only(stderr: str, name: str = "tiny") -> list[str]:
+    """The lines of a run's stderr that are not ours (error:/warning:/interrupted/progress,
+    the line of scene `name`): what a subprocess such as ffmpeg printed."""
+    ours = ("error:", "warning:", "interrupted", "scene error:", "[", "--resume:", f"{name}: ")
+    return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(ours)]

@@ -200,3 +200,29 @@ def test_full_disk_stops_at_the_first_failed_write(tmp_path):
     finally:
         if mounted:
             subprocess.run(["umount", str(fs)], capture_output=True)
+
+
+def test_sighup_finishes_the_outputs_like_sigterm(tmp_path):
+    """SIGHUP (the terminal or ssh session closed) stops the run like SIGTERM: exit code 129
+    (128 + 1), a summary saying so, state_last_good.npz and a checkpoint of the same step, a
+    playable video of every frame, and no output of ffmpeg on stderr."""
+    import faultkit as fk
+
+    path = fk.write_scene(tmp_path, fk.forever())
+    out = tmp_path / "h"
+    proc = fk.start([str(path), "--quiet", "--out", str(out)])
+    try:
+        fk.stepping(out, proc)
+        proc.send_signal(signal.SIGHUP)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 129, err
+    assert fk.our_lines_only(err) == [], err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted: SIGHUP"
+    state = np.load(out / "state_last_good.npz")
+    ck = sorted((out / "checkpoints").glob("*.npz"))[-1]
+    assert int(ck.stem.split("_")[1]) == int(state["step"]) == summary["steps"]
+    assert _video_frames(out / "tiny.mp4") == len(fk.frames(out)) == summary["frames"]

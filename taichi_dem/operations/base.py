@@ -73,6 +73,8 @@ class Operation:
     trigger: Trigger = Trigger()
     #: names (or glob patterns) of what this operation writes in the output folder
     files: tuple[str, ...] = ()
+    #: finished after the others and after the space reserve is released (the last files)
+    finish_last: bool = False
 
     def attach(self, run: Run) -> None:
         """Prepare (open files; on a resumed run, drop what lies beyond its step)."""

@@ -215,17 +215,25 @@ class Frames(Operation):
         self._remake_video(run)
 
     def _remake_video(self, run: Run) -> None:
-        """A resumed run's video, encoded from all PNG frames (the earlier one was partial)."""
+        """A resumed run's video, encoded from all PNG frames (the earlier one was partial);
+        one that cannot be finished is removed with a warning, never left unplayable."""
         if not (run.resumed and self.video and self._from_pngs):
             return
         from PIL import Image
 
-        from ..render import VideoWriter
+        from ..video import VideoWriter, is_complete
 
+        path = self._video_path(run)
         frames = sorted((run.out / "frames").glob("frame_*.png"))
-        with VideoWriter(self._video_path(run), fps=run.sim.scene.output.fps) as v:
-            for f in frames:
-                v.append(np.asarray(Image.open(f).convert("RGB")))
+        try:
+            with VideoWriter(path, fps=run.sim.scene.output.fps) as v:
+                for f in frames:
+                    v.append(np.asarray(Image.open(f).convert("RGB")))
+        except OSError as exc:
+            if path.exists() and not is_complete(path):
+                path.unlink()
+                run.warn(f"{path.name} removed: it could not be finalised ({exc})")
+            raise OutputError(f"writing {path}: {exc}") from None
 
     def report(self, run: Run) -> dict[str, Any]:
         return {"frames": self.count}

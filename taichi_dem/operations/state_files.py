@@ -42,6 +42,7 @@ class FinalState(Operation):
 
     files = ("state_final.npz", "state_last_good.npz")
     trigger = Trigger(at_end=True)
+    finish_last = True  # written when the disk is full: the space reserve is its
 
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled

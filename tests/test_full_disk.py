@@ -1,0 +1,77 @@
+"""A disk that fills up during a run (issue 25): the run stops at the first failed write with
+exit 5 and one line; what it wrote is complete; the video is finalised or removed (never left
+unplayable); summary.json and state_last_good.npz are written (the space is reserved); no
+output of ffmpeg reaches the terminal. Real subprocess runs on a small file system."""
+
+from __future__ import annotations
+
+import json
+
+import faultkit as fk
+import numpy as np
+import pytest
+from PIL import Image
+
+from taichi_dem import checkpoint
+
+
+def _check_stopped_cleanly(out, r, what):
+    assert r.returncode == 5, r.stderr
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and what in errors[0], r.stderr
+    assert ("No space left" in errors[0]) or ("too large" in errors[0]), errors
+    assert "Traceback" not in r.stderr
+    assert fk.our_lines_only(r.stderr) == [], r.stderr  # nothing of ffmpeg's own
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"].startswith("failed writing output")
+    state = np.load(out / "state_last_good.npz")
+    assert int(state["step"]) == summary["steps"] > 0
+    assert not [p for p in out.rglob("*") if p.name.startswith(".")]  # no temporary files
+    return summary
+
+
+def test_full_disk_during_frames_keeps_summary_state_and_a_playable_or_no_video(tmp_path):
+    """Frames (PNG and MP4) of a run filling a 1 MiB file system: exit 5 and one error line
+    naming the failed file; every PNG left is complete; the MP4 plays (its frames counted
+    by decoding it) or was removed with a warning in summary.json saying so; summary.json and
+    state_last_good.npz are there; ffmpeg printed nothing to the terminal."""
+    s = fk.forever(output={"frames": 1_000_000, "checkpoint_every": None})
+    with fk.SmallDisk(tmp_path / "fs", 1 << 20) as disk:
+        path = fk.write_scene(tmp_path, s)
+        out = disk.folder / "o"
+        r = fk.run([str(path), "--out", str(out)], preexec_fn=disk.preexec, timeout=600)
+        summary = _check_stopped_cleanly(out, r, "")
+        pngs = fk.frames(out)
+        assert len(pngs) > 3
+        for p in pngs:
+            Image.open(p).load()  # complete files only
+        video = out / "tiny.mp4"
+        warned = [w for w in summary.get("warnings", []) if "tiny.mp4 removed" in w]
+        if video.exists():
+            assert fk.video_frames(video) > 0 and not warned
+        else:
+            assert len(warned) == 1, summary.get("warnings")
+
+
+def test_full_disk_during_a_checkpoint_keeps_the_older_ones(tmp_path):
+    """A run of 600 particles (checkpoints of about 250 kB every 200 steps, no frames) on a
+    1.5 MiB file system: the checkpoint that does not fit stops the run with exit 5 and one
+    line naming it; the older checkpoints are intact (they read back in full, CRC checked),
+    and summary.json and state_last_good.npz are written."""
+    s = fk.tiny(output={"png": False, "video": False, "fps": None, "checkpoint_every": 200})
+    s["simulation"]["steps"] = 100_000
+    s["particles"] = [
+        {"kind": "layer", "count": 600, "radii": [0.001], "material": "glass",
+         "surface_y": 0.0, "side": "above", "x_range": [-0.3, 0.3], "gap": 1e-4}
+    ]  # fmt: skip
+    with fk.SmallDisk(tmp_path / "fs", 3 << 19) as disk:
+        if not disk.mounted:  # a file-size limit would refuse the first checkpoint already
+            pytest.skip("needs a small tmpfs (mount -t tmpfs, as root)")
+        path = fk.write_scene(tmp_path, s)
+        out = disk.folder / "o"
+        r = fk.run([str(path), "--out", str(out)], preexec_fn=disk.preexec, timeout=600)
+        _check_stopped_cleanly(out, r, "checkpoint_")
+        kept = sorted((out / "checkpoints").glob("checkpoint_*.npz"))
+        assert kept
+        for ck in kept:
+            checkpoint.read(ck)
