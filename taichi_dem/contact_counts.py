@@ -7,21 +7,19 @@ from typing import Any
 import taichi as ti
 
 from . import walls as W
-from .arrays import N_KIN, N_PROP, Bundle
+from .kernels import make_kernel
+
+#: the arrays the counting kernel reads (kernels.ARRAYS names, in its argument order)
+COUNT_ARRAYS = (
+    "kin", "org", "nbc", "nb", "nbh", "wlc", "wl", "wlh", "prop", "wall_geom", "wall_info",
+    "prm", "iprm",
+)  # fmt: skip
 
 
 def contact_counts_kernel(c: Any) -> Any:
-    """The counting kernel of a structure's components c (taichi_dem.model.Components)."""
+    """The counting kernel of a structure's components c (taichi_dem.model.Components):
+    ``kernel(*arrays, coord, counts, worst)`` with the arrays of COUNT_ARRAYS."""
     part, L, has_walls = c.partition, c.ns, c.structure.has_walls
-    nd = ti.types.ndarray
-
-    def vec(n: int, dtype: Any = c.real) -> Any:
-        return nd(dtype=ti.types.vector(n, dtype), ndim=1)
-
-    KIN, PROP, W4, WI, IV2, H1 = (
-        vec(N_KIN), vec(N_PROP), vec(4), vec(4, ti.i32), vec(2, ti.i32), vec(c.n_slots)
-    )  # fmt: skip
-    R1, I1 = nd(dtype=c.real, ndim=1), nd(dtype=ti.i32, ndim=1)
 
     @ti.func
     def diag_body(
@@ -67,21 +65,10 @@ def contact_counts_kernel(c: Any) -> Any:
                 if d.nbh[slot][0] != 0.0:
                     ti.atomic_add(coord[d.nb[slot]], 1)
 
-    @ti.kernel
-    def diagnostics(
-        kin: KIN, org: IV2, nbc: I1, nb: I1, nbh: H1, wlc: I1, wl: I1, wlh: H1, prop: PROP,
-        wall_geom: W4, wall_info: WI, prm: R1, iprm: I1, coord: I1, counts: I1, worst: R1,
-    ):  # fmt: skip
-        """Contacts (pairs, walls), coordination and largest overlap / radius per particle."""
-        diag_body(
-            Bundle(
-                c.real,
-                kin=kin, org=org, nbc=nbc, nb=nb, nbh=nbh, wlc=wlc, wl=wl, wlh=wlh, prop=prop,
-                wall_geom=wall_geom, wall_info=wall_info, prm=prm, iprm=iprm,
-            ),
-            coord,
-            counts,
-            worst,
-        )  # fmt: skip
-
-    return diagnostics
+    I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+    R1 = ti.types.ndarray(dtype=c.real, ndim=1)
+    return make_kernel(
+        "contact_counts", diag_body, c.real, c.n_slots, arrays=COUNT_ARRAYS,
+        extra={"coord": I1, "counts": I1, "worst": R1},
+        doc="Contacts (pairs, walls), coordination and largest overlap / radius per particle.",
+    )  # fmt: skip

@@ -1,9 +1,18 @@
 """Time integration: symplectic Euler (Eqs. 23-25) and the blow-up guard, as an (init, step) pair.
 
-``init`` prepares a state for stepping on the host (clears the force accumulators and asks for
-a table build); ``step`` is the per-particle ``@ti.func`` of one step. The guard checks every
-particle in every step; when it fires the kernels stop stepping and the host restores the full
-state (history included) of the step before the failing one.
+``init`` prepares a state for stepping on the host (asks for a table build); ``step`` is the
+per-particle ``@ti.func`` of one step, and it owns the order of what happens to a particle
+once the pair pass has summed its pair forces: its wall contacts
+(:class:`~taichi_dem.walls.WallContacts`), the body forces (:mod:`taichi_dem.forces`, in
+their ORDER), the update of Eqs. 23-25, the guard and the skin check of the neighbour tables
+(:mod:`taichi_dem.partition`). ``prepare`` runs the forces' per-step stages (fields of all
+particles at once) before the pair pass. The layouts (:mod:`taichi_dem.engine`) decide only
+how these loops are spread over threads. The guard checks every particle in every step; when
+it fires the kernels stop stepping and the host restores the full state (history included)
+of the step before the failing one.
+
+Another integrator is a class with the same three members, registered in :data:`REGISTRY`
+and chosen by ``Structure.integrator`` (docs/design: extending).
 """
 
 from typing import Any
@@ -11,6 +20,7 @@ from typing import Any
 import taichi as ti
 
 from . import walls as W
+from .arrays import FX, FY, TQ
 from .flags import (
     F_BLOWUP,
     F_BLOWUP_COUNT,
@@ -34,16 +44,60 @@ def init(state: Any) -> None:
 class SymplecticEuler:
     """v' = v + F/m dt (Eqs. 23-24), w' = w + T/J dt (Eq. 25), x' = x + v' dt."""
 
-    def __init__(self, rotation: bool, part: Any, guard: bool, has_walls: bool) -> None:
+    name = "symplectic_euler"
+
+    def __init__(
+        self, rotation: bool, part: Any, guard: bool, walls: Any, forces: tuple = ()
+    ) -> None:
         self.rotation = rotation
-        self.part = part  # the Partition: frames of positions and walls
+        self.part = part  # the Partition: frames of positions and walls, the skin check
         # a periodic x wraps here in the absolute frame; the local frame wraps at table builds
         self.periodic = part.periodic and not part.local
         self.guard = guard
-        self.has_walls = has_walls
+        self.walls = walls  # WallContacts, or None without walls
+        self.has_walls = walls is not None
+        self.forces = tuple(forces)
 
     def bind(self, ns: Any) -> None:
         self.L = ns
+
+    def init(self, state: Any) -> None:
+        """Prepare a state for stepping (see :func:`init`)."""
+        init(state)
+
+    @ti.func
+    def prepare(self, d: ti.template(), step):
+        """Per-step work of the forces that need it (fields of all particles at once)."""
+        time = ti.cast(step, d.real) * d.prm[ti.static(self.L.p_dt)]
+        for fo in ti.static(self.forces):
+            if ti.static(fo.has_prepare):
+                fo.prepare(d, step, time)
+
+    @ti.func
+    def step(self, d: ti.template(), i, step, s, check):
+        """One step of particle i at absolute step number step (s: its offset in this launch)
+        once its pair forces are summed: walls, body forces, Eqs. 23-25, the guard, and the
+        skin check when check is set. Returns |v|^2 (m^2/s^2) after the step."""
+        time = ti.cast(step, d.real) * d.prm[ti.static(self.L.p_dt)]
+        ki, pi = d.kin[i], d.prop[i]
+        fv = ti.Vector([ki[ti.static(FX)], ki[ti.static(FY)]])  # the pair forces' sums
+        tq = ki[ti.static(TQ)]
+        if ti.static(self.has_walls):
+            fw, tw = self.walls.particle(d, i, ki, pi, time)
+            fv += fw
+            tq += tw
+        if ti.static(len(self.forces) > 0):
+            # (x, y, vx, vy, omega); the body forces see absolute positions
+            ka = ti.Vector([ki[0], ki[1], ki[2], ki[3], ki[4]])
+            if ti.static(self.part.local):
+                xa = self.part.absolute(d, i, ti.Vector([ki[0], ki[1]]))
+                ka = ti.Vector([xa[0], xa[1], ki[2], ki[3], ki[4]])
+            for fo in ti.static(self.forces):
+                fv += fo.force(d, i, ka, pi, time)
+        x, v = self.update(d, i, ki, pi, fv, tq, s)
+        if check:
+            self.part.skin_check(d, i, x)
+        return v.dot(v)
 
     @ti.func
     def is_finite(self, d: ti.template(), val):
@@ -57,7 +111,7 @@ class SymplecticEuler:
         return ok
 
     @ti.func
-    def step(self, d: ti.template(), i, k, p, fv, tq, s):
+    def update(self, d: ti.template(), i, k, p, fv, tq, s):
         """Advance particle i (kinematics k = kin[i], properties p = prop[i]) by one step
         under force fv (N) and torque tq (N m); s is the step's offset in this launch
         (recorded when the guard fires). Returns the new position and velocity."""
@@ -118,3 +172,6 @@ class SymplecticEuler:
             d.fvals[3] = v[1]
             d.fvals[4] = w
             d.fvals[5] = step_len
+
+
+REGISTRY: dict[str, type] = {"symplectic_euler": SymplecticEuler}

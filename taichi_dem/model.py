@@ -28,11 +28,14 @@ from .contact import ContactModel, ContactSpec, MaterialPair, contact_spec
 from .forces import REGISTRY as FORCE_REGISTRY
 from .forces import BodyForce, body_force_spec
 from .generate import ParticleArrays
-from .integrate import SymplecticEuler
+from .integrate import REGISTRY as INTEGRATOR_REGISTRY
 from .layout import Layout
+from .pairs import PairContacts
 from .partition import Grid, Partition
+from .recorders import REGISTRY as RECORDER_REGISTRY
+from .recorders import recorders_for
 from .runtime import numpy_real, taichi_real
-from .walls import WallSet
+from .walls import WallContacts, WallSet
 
 CORE_PARAMS = (
     "dt", "skin", "half_skin_sq", "cell_inv", "grid_x0", "grid_y0", "period", "lattice",
@@ -58,9 +61,12 @@ class Structure:
     #: particles of more than one material: the contact law reads each particle's material
     #: from ``qmat``; otherwise it is the runtime value ``particle_material`` (arrays.py)
     mixed_materials: bool
-    #: colour passes of the parallel layout's pair loop: 4 (tiles) or 2 (full-width strips);
-    #: each pass is one parallel task, which costs about 0.1 ms to start on a CPU
+    #: colour passes of the parallel layout's pair loop: 4 (tiles) or 2 (full-width strips)
     colours: int = 4
+    #: kernel-side recorders of contact events that the scene's analyses read (recorders.py)
+    recorders: tuple[str, ...] = ()
+    #: the time integrator (integrate.REGISTRY)
+    integrator: str = "symplectic_euler"
 
     @classmethod
     def of(
@@ -83,11 +89,14 @@ class Structure:
             body_forces=body_force_spec(scene),
             mixed_materials=bool(np.any(materials != materials[:1])),
             colours=colours,
+            recorders=recorders_for(scene, n_walls > 0),
         )
 
 
 class Components:
-    """The component objects of one structure, bound to one shared layout."""
+    """The component objects of one structure, bound to one shared layout: the partition
+    (binning, tables, frames), the contact model, the pair pass, the wall contacts with
+    their recorders, the body forces and the integrator, which composes a step from them."""
 
     def __init__(self, s: Structure) -> None:
         self.structure = s
@@ -102,16 +111,24 @@ class Components:
         # float32 keeps positions in local frames (see Partition); float64 in metres
         local = s.precision == "float32"
         self.partition = Partition(s.periodic_x, s.layout == "parallel", s.has_walls, local)
-        self.integrator = SymplecticEuler(s.contact.rotation, self.partition, s.guard, s.has_walls)
+        self.pairs = PairContacts(self.contact, self.partition)
+        recorders = tuple(RECORDER_REGISTRY[r](self.partition) for r in s.recorders)
+        self.walls = WallContacts(self.contact, self.partition, recorders) if s.has_walls else None
+        self.integrator = INTEGRATOR_REGISTRY[s.integrator](
+            s.contact.rotation, self.partition, s.guard, self.walls, tuple(self.forces)
+        )
         ns = self.layout.namespace()
         self.ns = ns
         self.n_slots = self.layout.n_slots
         self.n_columns = self.layout.n_columns
-        self.contact.bind(ns, self.real, self.n_slots)
+        self.contact.bind(ns, self.real, self.n_slots, self.n_columns, s.mixed_materials)
         for f in self.forces:
             f.part = self.partition  # a force that reads positions itself needs the frames
             f.bind(ns)
         self.partition.bind(ns, self.real, self.n_slots)
+        self.pairs.bind(ns)
+        if self.walls is not None:
+            self.walls.bind(ns)
         self.integrator.bind(ns)
 
 

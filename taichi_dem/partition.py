@@ -28,7 +28,14 @@ from dataclasses import dataclass, replace
 import taichi as ti
 
 from . import walls as W
-from .flags import F_OVERFLOW, F_OVERFLOW_COUNT, F_OVERFLOW_PARTICLE, F_REBUILD, F_REBUILDS
+from .flags import (
+    F_OVERFLOW,
+    F_OVERFLOW_COUNT,
+    F_OVERFLOW_PARTICLE,
+    F_REBUILD,
+    F_REBUILDS,
+    V_SKIN_LEFT,
+)
 
 #: cells per tile side in y (and in x unless a narrow periodic box needs fewer, >= 2)
 TILE = 4
@@ -553,6 +560,37 @@ class Partition:
                 for s_ in range(d.cells[stride + cy * nx + x0], d.cells[stride + cy * nx + x1]):
                     pair(d, d.pcell[n + s_])
 
+    # ------------------------------------------------------------------ skin
+
+    @ti.func
+    def skin_check(self, d: ti.template(), i, x):
+        """Request a table build when particle i (now at x) moved over half the skin."""
+        dr = x - d.xref[i]  # local frame: the frame moves only at table builds
+        if ti.static(not self.local):
+            dr = self.min_image(d, dr)
+        if dr.dot(dr) > d.prm[ti.static(self.L.p_half_skin_sq)]:
+            d.flags[F_REBUILD] = 1  # plain store, no contended atomic per particle
+
+    @ti.func
+    def skin_checks_due(self, d: ti.template()):
+        """Whether this step must check every particle's move: the allowance left since the
+        table build (fvals[V_SKIN_LEFT], m) is spent (or NaN: an unguarded blow-up)."""
+        return not d.fvals[V_SKIN_LEFT] > 0.0
+
+    @ti.func
+    def spend_skin(self, d: ti.template(), check, v2):
+        """After a step on one thread whose largest |v|^2 was v2: spend max |v| dt of the
+        allowance, and when it runs out check every particle now (and every step until the
+        next build). The allowance, a quarter of half the skin, covers the rounded move
+        x + v dt, at most twice v dt: while it lasts no check could fire, and the tables are
+        rebuilt at the same steps as with every particle checked."""
+        if not check:
+            left = d.fvals[V_SKIN_LEFT] - ti.sqrt(v2) * d.prm[ti.static(self.L.p_dt)]
+            if not left > 0.0:
+                for i in range(d.iprm[ti.static(self.L.i_n)]):
+                    self.skin_check(d, i, self.pos(d, i))
+            d.fvals[V_SKIN_LEFT] = left
+
     # ------------------------------------------------------------------ serial rebuild
 
     @ti.func
@@ -571,6 +609,8 @@ class Partition:
         if ti.static(self.parallel):  # tiles are the parallel pair pass's work items
             self.list_tiles(d)
         self.finish(d)
+        if d.flags[F_REBUILD] == 0:  # built: the skin allowance starts again
+            d.fvals[V_SKIN_LEFT] = 0.125 * d.prm[ti.static(self.L.p_skin)]
 
     @ti.func
     def finish(self, d: ti.template()):

@@ -6,9 +6,7 @@ that caches of compiled kernels (:mod:`taichi_dem.engine`) know when theirs beca
 
 from __future__ import annotations
 
-import inspect
 import os
-from typing import Any
 
 import numpy as np
 import taichi as ti
@@ -97,16 +95,3 @@ def threads_or_cores(threads: int | None) -> int:
 def cpu_threads() -> int:
     """CPU threads the running runtime may use (before any runtime: the machine's cores)."""
     return threads_or_cores(_current[2] if _current is not None else None)
-
-
-def graph_args(kernel: Any) -> list[Any]:
-    """The symbolic arguments of a compute graph that dispatches kernel: one per parameter,
-    named and typed as in its signature (ndarrays by dtype and ndim, scalars by type)."""
-    out = []
-    for a in inspect.signature(kernel).parameters.values():  # Taichi keeps the signature
-        t = a.annotation
-        if isinstance(t, ti.types.ndarray_type.NdarrayType):
-            out.append(ti.graph.Arg(ti.graph.ArgKind.NDARRAY, a.name, dtype=t.dtype, ndim=t.ndim))
-        else:
-            out.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, a.name, t))
-    return out

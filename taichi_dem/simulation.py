@@ -26,9 +26,11 @@ from . import integrate, partition, tables
 from .checks import check_friction, check_particles
 from .config import SceneConfig, SceneError, load_scene, scene_warnings
 from .config.scene import PARALLEL_FROM
+from .contact_counts import COUNT_ARRAYS
 from .engine import Engine, engine_for
 from .generate import ParticleArrays, build_particles_and_rng
 from .integrate import BLOWUP_WALL
+from .kernels import bundle_args
 from .model import Model, Structure, components, mass_and_inertia
 from .runtime import current_arch, current_precision, generation, init_taichi, threads_or_cores
 from .stability import stability_limit
@@ -412,11 +414,8 @@ class Simulation:
                 ti.ndarray(self.model.comps.real, self.n),
             )
         coord, counts, worst = self._diag
-        s, m = self.st, self.model.dev
-        self.engine.diagnostics_kernel(
-            s.kin, s.org, s.nbc, s.nb, s.nbh, s.wlc, s.wl, s.wlh, m["prop"], m["wall_geom"],
-            m["wall_info"], m["prm"], m["iprm"], coord, counts, worst,
-        )  # fmt: skip
+        pool = {**self.st.arrays, **self.model.dev}
+        self.engine.diagnostics_kernel(*bundle_args(pool, COUNT_ARRAYS), coord, counts, worst)
         return coord.to_numpy(), counts.to_numpy(), float(worst.to_numpy().max(initial=0.0))
 
     def kinematics(self) -> np.ndarray:

@@ -202,6 +202,8 @@ class Scratch:
                 "cells": ti.ndarray(ti.i32, 3 * (model.grid.n_cells + 1)),
                 "pcell": ti.ndarray(ti.i32, 3 * n),
                 "tiles": ti.ndarray(ti.i32, 8 + model.grid.n_tiles),
+                # the parallel layout's work schedule on CPUs (engine.py)
+                "sched": ti.ndarray(ti.i32, 1),
                 "xr": ti.ndarray(tr, max(nr, 1)),
                 "xi": ti.ndarray(ti.i32, max(ni, 1)),
                 "xv": ti.ndarray(ti.types.vector(2, tr), max(nv, 1)),

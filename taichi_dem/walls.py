@@ -17,10 +17,9 @@ kernels as a scene of four walls. Each particle keeps a short list of the walls 
 (:mod:`taichi_dem.partition`), so the cost per step does not grow with the number of walls.
 """
 
-from __future__ import annotations
-
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import taichi as ti
@@ -60,7 +59,7 @@ class WallSet:
         return int((self.track >= 0).sum())
 
     @classmethod
-    def from_scene(cls, scene, material_names: list[str]) -> WallSet:
+    def from_scene(cls, scene, material_names: list[str]) -> "WallSet":
         """Collect the scene's walls (``walls`` then the ``vessel`` shorthand)."""
         walls = scene.all_walls()
         nw = len(walls)
@@ -222,3 +221,76 @@ def wall_crossed(kind, a, b, x0, x1):
         o4 = _cross2(x1 - x0, b - x0)
         hit = o1 * o2 < 0.0 and o3 * o4 < 0.0
     return hit
+
+
+# ---------------------------------------------------------------------- wall contacts
+
+
+@ti.data_oriented
+class WallContacts:
+    """A particle's contacts with its listed walls: the wall geometry in the particle's frame,
+    the polyline shadowing rule, the contact model (R* = r_i, m* = m_i) and the recorders of
+    contact events (:mod:`taichi_dem.recorders`)."""
+
+    def __init__(self, law: Any, part: Any, recorders: tuple = ()) -> None:
+        self.law = law
+        self.part = part  # the Partition: wall lists and frames
+        self.recorders = tuple(recorders)
+
+    def bind(self, ns: Any) -> None:
+        self.L = ns
+
+    @ti.func
+    def geometry(self, d: ti.template(), i, k, xi):
+        """(gap m, unit normal towards the wall, polyline group) of wall k and particle i at
+        frame position xi."""
+        kind, a, b = self.part.wall_in_frame(d, i, k)
+        gap, n = wall_gap(kind, a, b, xi)
+        return gap, n, d.wall_info[k][3]
+
+    @ti.func
+    def shadowed(self, d: ti.template(), i, m, gap, n, group, xi):
+        """Whether another listed segment of the same polyline, nearer and facing the same way
+        (normals within 45 degrees), carries this contact: a particle at a joint of a
+        polyline touches one surface, not two (a sharp corner keeps both contacts)."""
+        wcap = d.iprm[ti.static(self.L.i_cap_walls)]
+        hidden = False
+        if group >= 0:
+            for m2 in range(d.wlc[i]):
+                if m2 != m:
+                    kw = d.wl[self.part.slot(d, wcap, 0, i, m2)]
+                    gap2, n2, g2 = self.geometry(d, i, kw, xi)
+                    if g2 == group and n.dot(n2) > 0.7071:
+                        if gap2 < gap or (gap2 == gap and m2 < m):
+                            hidden = True
+        return hidden
+
+    @ti.func
+    def particle(self, d: ti.template(), i, ki, pi, time):
+        """Voigt contacts of particle i (kinematics ki, properties pi) with its listed walls
+        at time (s); returns the force (N) and torque (N m) on it. A listed wall it does not
+        touch, or touches only where a nearer segment carries the contact, gets the released
+        slot vector (a plain store, as in the pair pass)."""
+        wcap = d.iprm[ti.static(self.L.i_cap_walls)]
+        fi = ti.Vector([0.0, 0.0])
+        tq = 0.0 * pi[0]
+        xi = ti.Vector([ki[0], ki[1]])
+        for m in range(d.wlc[i]):
+            slot = self.part.slot(d, wcap, 0, i, m)
+            k = d.wl[slot]
+            info = d.wall_info[k]
+            gap, n, group = self.geometry(d, i, k, xi)
+            delta = pi[0] - gap
+            touching = delta > 0.0
+            if touching:
+                touching = not self.shadowed(d, i, m, gap, n, group, xi)
+            if touching:
+                for rec in ti.static(self.recorders):
+                    rec.wall_touch(d, i, info, time, xi)
+                h, f, t_i = self.law.wall(d, d.wlh[slot], i, n, delta, ki, pi, info[1])
+                d.wlh[slot] = h
+                fi += f
+                tq += t_i
+            else:  # apart, or shadowed: released if it was active (Eq. 18)
+                d.wlh[slot] = self.law.released()
+        return fi, tq

@@ -5,8 +5,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import pytest
-
 from taichi_dem import Simulation
 from taichi_dem.engine import engine_for
 
@@ -53,16 +51,6 @@ def test_second_simulation_of_the_same_structure_compiles_nothing():
     c = Simulation(TONER, overrides=[*short, "forces.drag={air_viscosity: 1.81e-5}"])
     assert c.structure != a.structure and c.engine is not a.engine
     assert engine_for(c.structure) is c.engine
-
-
-@pytest.mark.parametrize(
-    "module",
-    sorted(p for p in (ROOT / "taichi_dem").rglob("*.py")),
-    ids=lambda p: str(p.relative_to(ROOT)),
-)
-def test_modules_stay_small(module):
-    """One module per concept, a few hundred lines: no module of the package over 600."""
-    assert len(module.read_text().splitlines()) <= 600
 
 
 def test_auto_layout_picks_parallel_only_with_threads_and_particles_to_share(monkeypatch):

@@ -7,7 +7,7 @@ run_lammps.py uses, three particle pairs (r = 0.01 m and 0.005 m) and three part
 floor at overlap --overlap, with no gravity: one at rest, one approaching at --vn, one sliding
 at --vt. A 'run 0' gives LAMMPS's forces (in setup the tangential history is not advanced, so
 a sliding contact carries only its dashpot). Each is compared with taichi_dem's law
-(:mod:`taichi_dem.contact_law`): F_n = 4/3 E* sqrt(R*) delta^1.5, eta_n = 2 sqrt(m* K_n) with
+(:mod:`taichi_dem.contact`): F_n = 4/3 E* sqrt(R*) delta^1.5, eta_n = 2 sqrt(m* K_n) with
 K_n = 2 E* sqrt(R* delta), eta_s = sqrt(K_s/K_n) eta_n. Elastic forces must agree to rounding;
 the dashpots to the ratio that the mapping states (README.md). Exits 1 if any differs from its
 expectation by more than 1e-6 (relative).
@@ -96,7 +96,7 @@ def lammps_forces(
 
 
 def ours(e_star: float, r_star: float, m_star: float, delta: float, ks: float) -> dict:
-    """Our F_n (N), eta_n and eta_s (N s/m) of one contact (contact_law.py, Eqs. 26-31)."""
+    """Our F_n (N), eta_n and eta_s (N s/m) of one contact (taichi_dem.contact, Eqs. 26-31)."""
     a = math.sqrt(r_star * delta)
     kn = 2.0 * e_star * a
     eta = 2.0 * math.sqrt(m_star * kn)
