@@ -50,12 +50,11 @@ class PairContacts:
             delta = self.law.pair_overlap(ri, d.prop[j][0], dist)
             if delta > 0.0:
                 kj, pj = d.kin[j], d.prop[j]
-                h, f, t_i, t_j = self.law.pair(
-                    d, d.nbh[slot], i, j, dvec, dist, delta, ki, pi, kj, pj, mat_i
+                h, f, ti_, t_j = self.law.pair(
+                    d, d.nbh[slot], i, j, dvec, dist, delta, ki, pi, kj, pj, mat_i, ti_
                 )
                 d.nbh[slot] = h
                 fi += f
-                ti_ += t_i
                 d.kin[j][ti.static(FX)] = kj[ti.static(FX)] - f[0]
                 d.kin[j][ti.static(FY)] = kj[ti.static(FY)] - f[1]
                 d.kin[j][ti.static(TQ)] = kj[ti.static(TQ)] + t_j

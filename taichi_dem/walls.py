@@ -287,10 +287,9 @@ class WallContacts:
             if touching:
                 for rec in ti.static(self.recorders):
                     rec.wall_touch(d, i, info, time, xi)
-                h, f, t_i = self.law.wall(d, d.wlh[slot], i, n, delta, ki, pi, info[1])
+                h, f, tq = self.law.wall(d, d.wlh[slot], i, n, delta, ki, pi, info[1], tq)
                 d.wlh[slot] = h
                 fi += f
-                tq += t_i
             else:  # apart, or shadowed: released if it was active (Eq. 18)
                 d.wlh[slot] = self.law.released()
         return fi, tq

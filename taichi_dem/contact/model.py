@@ -130,12 +130,13 @@ class ContactModel:
         return ri + rj - dist
 
     @ti.func
-    def pair(self, d: ti.template(), h, i, j, dvec, dist, delta, ki, pi, kj, pj, mat_i):
+    def pair(self, d: ti.template(), h, i, j, dvec, dist, delta, ki, pi, kj, pj, mat_i, t_acc):
         """A touching pair (delta > 0): particle i (kinematics ki, properties pi, material
         index mat_i) and j at separation dvec = x_j - x_i (m) of length dist.
 
         Returns (h, f_i, t_i, t_j): the slot vector, the force on i (N; j gets -f_i, Eqs.
-        20-21) and the torques on i and j (N m, Eq. 22 and the rolling torque)."""
+        20-21), t_acc (the torque summed on i so far) plus this contact's torque on i, and
+        the torque on j (N m, Eq. 22 and the rolling torque)."""
         ri, rj = pi[0], pj[0]
         # rates (dv . d) / |d|, (d x dv) / |d|: off the chain through n (docs/design)
         inv = 1.0 / dist
@@ -153,15 +154,16 @@ class ContactModel:
             row=(mat_i * nm + self.material(d, j)) * ti.static(self.n_columns), i=i, j=j,
         )  # fmt: skip
         hn, f_n, f_s, m_r = self.update(d, h, g)
-        f, t_i, t_j = self.assemble(n, f_n, f_s, m_r, ri, rj)
+        f, t_i, t_j = self.assemble(n, f_n, f_s, m_r, ri, rj, t_acc)
         return hn, f, t_i, t_j
 
     @ti.func
-    def wall(self, d: ti.template(), h, i, n, delta, ki, pi, wall_material):
+    def wall(self, d: ti.template(), h, i, n, delta, ki, pi, wall_material, t_acc):
         """Particle i (kinematics ki, properties pi) touching a wall (delta > 0) whose unit
         normal n points from the particle to the wall.
 
-        Returns (h, f_i, t_i): the slot vector, the force (N) and the torque (N m) on i."""
+        Returns (h, f_i, t_i): the slot vector, the force on i (N) and t_acc (the torque
+        summed on i so far) plus this contact's torque on i (N m)."""
         ri = pi[0]
         vi = ti.Vector([ki[2], ki[3]])
         t = ti.Vector([-n[1], n[0]])
@@ -177,21 +179,23 @@ class ContactModel:
             i=i, j=-1,
         )  # fmt: skip
         hn, f_n, f_s, m_r = self.update(d, h, g)
-        f, t_i, _t_j = self.assemble(n, f_n, f_s, m_r, ri, ri)
+        f, t_i, _t_j = self.assemble(n, f_n, f_s, m_r, ri, ri, t_acc)
         return hn, f, t_i
 
     @ti.func
-    def assemble(self, n, f_n, f_s, m_r, ri, rj):
+    def assemble(self, n, f_n, f_s, m_r, ri, rj, t_acc):
         """Eqs. 20-22: the force on the first body, -f_n n - f_s t (N), and the torques on
-        both, -r f_s each plus and minus the rolling torque m_r (N m)."""
+        both (N m): -r f_s each, plus and minus the rolling torque m_r. The first body's
+        torque terms are added to its running sum t_acc one by one (a fixed order of sums),
+        which is returned; the partner's torque is one value."""
         t = ti.Vector([-n[1], n[0]])
         f = -f_n * n - f_s * t
-        t_i = -ri * f_s
+        t_sum = t_acc + -ri * f_s
         t_j = -rj * f_s
         if ti.static(self.has_rolling):
-            t_i += m_r
+            t_sum += m_r
             t_j -= m_r
-        return f, t_i, t_j
+        return f, t_sum, t_j
 
     @ti.func
     def released(self):
