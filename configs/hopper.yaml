@@ -39,4 +39,4 @@ particles:
     region: [-0.08, 0.42, 0.08, 0.58]
 output:
   frames: 100
-  image_width: 500
+  image_width: 800

@@ -37,5 +37,5 @@ particles:
 output:
   frames: 110          # one every 5 ms
   timeseries_samples: 550
-  image_width: 400
+  image_width: 800
   fps: 25

@@ -7,7 +7,9 @@ with a TrueType font, so it stays crisp. No display or GPU is needed.
 
 World coordinates have y pointing up; image rows grow downward, so the mapping flips y.
 The world box ``[xmin_m, xmax_m] x [ymin_m, ymax_m]`` is fitted into the image inside a margin of
-``SceneView.margin_px`` pixels with one scale for both axes (discs stay round).
+``SceneView.margin_px`` pixels with one scale for both axes (discs stay round). With an
+automatic image height, strips above and below the box hold the text, title, gauge, band labels
+and legend, so no overlay covers a particle or a wall, whatever the box's shape.
 
 Typical use::
 
@@ -92,9 +94,10 @@ class Band:
     label: str = ""
 
 
-#: boxes flatter than this (height / width) get their overlays outside the box (there is
-#: no empty corner inside a gap between two plates)
-FLAT_ASPECT = 0.75
+#: default text height as a fraction of the image width (16 px at the default 800 px)
+FONT_FRACTION = 1.0 / 50.0
+#: smallest default text height (px)
+MIN_FONT_PX = 12
 
 
 @dataclass
@@ -117,9 +120,13 @@ class SceneView:
         palette: Disc colours, indexed by ``color_index % len(palette)``.
         title: Optional title, drawn centred in its own strip above the world box.
         margin_px: Empty border around the world box, so walls on the box edge stay visible.
-        font_px: Font size for text; ``None`` picks one from the image width.
+        font_px: Font size for text; ``None`` picks one from the image width
+            (:data:`FONT_FRACTION` of it, at least :data:`MIN_FONT_PX`).
         supersample: Anti-aliasing factor (draw at this multiple, then box-filter down); 1 turns
             anti-aliasing off, which is roughly twice as fast for large frames.
+        strips: With an automatic height, reserve strips above and below the box for the
+            overlays (text, title, gauge, band labels, legend), so that none covers the box;
+            false draws them inside its corners (an image of the box alone).
     """
 
     xmin_m: float
@@ -137,6 +144,7 @@ class SceneView:
     margin_px: int = 16
     font_px: int | None = None
     supersample: int = SUPERSAMPLE
+    strips: bool = True
 
 
 @lru_cache(maxsize=16)
@@ -203,18 +211,23 @@ class FrameRenderer:
         self._ss = int(view.supersample)
         self.view = view
         self.width_px = int(view.width_px)
-        self._font_px = int(view.font_px) if view.font_px else max(10, round(self.width_px / 60))
+        self._font_px = (
+            int(view.font_px)
+            if view.font_px
+            else max(MIN_FONT_PX, round(self.width_px * FONT_FRACTION))
+        )
         self._small_font_px = max(9, round(self._font_px * 0.85))
         self._font = _font(self._font_px)
         self._small_font = _font(self._small_font_px)
-        #: A flat box (height below FLAT_ASPECT of its width, automatic image height) gets its
-        #: overlays in strips outside it: text, title and gauge above, band labels and the
-        #: legend below, so that they never cover the particles.
-        self._flat = view.height_px is None and wy < FLAT_ASPECT * wx
+        #: With an automatic image height (the frames of a run), every box, tall or wide, gets
+        #: its overlays in strips reserved outside it: text, title and gauge above, band
+        #: labels and the legend below, so that they never cover particles or walls. A given
+        #: height (a fixed window) draws them inside the box's corners.
+        self._outside = view.height_px is None and view.strips
         #: Height of the title strip above the world box (0 without a title).
-        self._title_px = self._font_px + 6 if (view.title or self._flat) else 0
+        self._title_px = self._font_px + 6 if (view.title or self._outside) else 0
         #: Height of the strip below the box (flat boxes: band labels, then the legend).
-        self._bottom_px = 2 * (self._small_font_px + 6) if self._flat else 0
+        self._bottom_px = 2 * (self._small_font_px + 6) if self._outside else 0
         m = int(view.margin_px)
         top = m + self._title_px
         inner_w = self.width_px - 2 * m
@@ -431,8 +444,10 @@ class FrameRenderer:
         def width(s: str, f: Any) -> float:
             return float(d.textlength(s, font=f))
 
-        if self._flat:
-            self._draw_flat_overlays(d, text, width, (bx0, by0, bx1, by1), text_lines, bar, legend)
+        if self._outside:
+            self._draw_outside_overlays(
+                d, text, width, (bx0, by0, bx1, by1), text_lines, bar, legend
+            )
             legend, text_lines, bar = [], [], None
         elif view.title:
             tx = max(0.5 * (w - width(view.title, font)), 0.0)
@@ -497,7 +512,7 @@ class FrameRenderer:
                 d.ellipse((x0, yy + 2, x0 + sfs - 2, yy + sfs), fill=c, outline=_darker(c), width=1)
                 text((x0 + sfs + 3, yy), s, small)
 
-    def _draw_flat_overlays(
+    def _draw_outside_overlays(
         self,
         d: ImageDraw.ImageDraw,
         text: Any,
@@ -507,10 +522,10 @@ class FrameRenderer:
         bar: tuple[float, float, float, str] | None,
         legend: list[tuple[int, str]],
     ) -> None:
-        """Overlays of a flat box, outside it: the text lines joined on one line at the top
-        left, the title centred (moved right of the text if they would meet), the gauge as a
-        horizontal bar with its label at the top right; the legend in one row below the band
-        labels, under the box."""
+        """Overlays outside the box (automatic image height): the text lines joined on one line
+        at the top left, the title centred (moved right of the text if they would meet), the
+        gauge as a horizontal bar with its label at the top right; the legend in one row below
+        the band labels, under the box."""
         bx0, by0, bx1, by1 = box
         font, small = self._font, self._small_font
         fs, sfs = self._font_px, self._small_font_px

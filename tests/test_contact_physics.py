@@ -54,10 +54,34 @@ def contact_duration(overlaps: np.ndarray, dt: float) -> float:
 
 
 def test_mass_convention():
-    """Spheres moving in a plane: m = 4/3 pi r^3 rho and J = 2/5 m r^2 (stated convention)."""
-    m, j = mass_and_inertia(np.array([R]), np.array([RHO]))
-    assert m[0] == pytest.approx(M, rel=1e-14)
-    assert j[0] == pytest.approx(0.4 * M * R * R, rel=1e-14)
+    """Spheres moving in a plane: the mass and the moment of inertia about the axis normal to
+    the plane are those of a solid sphere of the particle's density, in the engine's own
+    per-particle table (prop: radius, m, 1/m, 1/J) as well as in mass_and_inertia.
+
+    Reference: an independent integration over the sphere by 20-point Gauss-Legendre
+    quadrature in slices normal to the rotation axis (exact for these polynomials): a slice
+    at height z is a disc of radius a = sqrt(r^2 - z^2), mass rho pi a^2 dz, moment
+    rho pi a^4 / 2 dz.
+    """
+    z, w = np.polynomial.legendre.leggauss(20)
+    radii = np.array([R, 0.002, 4e-6])
+    for r in radii:
+        zz, ww = r * z, r * w
+        m_ref = float((RHO * np.pi * (r * r - zz * zz) * ww).sum())
+        j_ref = float((RHO * np.pi * (r * r - zz * zz) ** 2 / 2 * ww).sum())
+        m, j = mass_and_inertia(np.array([r]), np.array([RHO]))
+        assert m[0] == pytest.approx(m_ref, rel=1e-13) and j[0] == pytest.approx(j_ref, rel=1e-13)
+    items = [{"x": 0.05 * k, "y": 0.0, "radius": float(r)} for k, r in enumerate(radii)]
+    sim = Simulation(scene(items, 1e-9, 1))
+    assert np.allclose(sim.model.mass, mass_and_inertia(radii, np.full(3, RHO))[0], rtol=1e-14)
+    prop = sim.model.dev["prop"].to_numpy()  # the device table the kernels read
+    for k, r in enumerate(radii):
+        zz, ww = r * z, r * w
+        m_ref = float((RHO * np.pi * (r * r - zz * zz) * ww).sum())
+        j_ref = float((RHO * np.pi * (r * r - zz * zz) ** 2 / 2 * ww).sum())
+        assert prop[k, 1] == pytest.approx(m_ref, rel=1e-13)
+        assert 1.0 / prop[k, 2] == pytest.approx(m_ref, rel=1e-13)
+        assert 1.0 / prop[k, 3] == pytest.approx(j_ref, rel=1e-13)
 
 
 def test_free_flight_matches_symplectic_euler():
@@ -199,7 +223,8 @@ def test_momentum_conserved_in_collisions():
     momentum to round-off: |P_end - P_0| < 1e-12 sum m|v|.
 
     Reference: Newton's third law; pair forces are added as +f to one particle and -f to the
-    other (Eqs. 20-21).
+    other (Eqs. 20-21). The test holds only if particles collide: at least two particles change
+    velocity (only contacts can change one here) and contacts are seen at some of 20 samples.
     """
     g = _gas(25, 3, walls=False)
     sim = Simulation(scene(g["items"], 2e-6, 20000))
@@ -207,11 +232,18 @@ def test_momentum_conserved_in_collisions():
     m, _ = mass_and_inertia(st0["radius"], np.full(st0["radius"].size, RHO))
     p0 = np.array([(m * st0["vx"]).sum(), (m * st0["vy"]).sum()])
     scale = (m * np.hypot(st0["vx"], st0["vy"])).sum()
-    sim.advance(20000)
-    assert sim.diagnostics()["contacts"] >= 0
+    touched = 0
+    for _ in range(20):
+        sim.advance(1000)
+        touched += sim.diagnostics()["contacts"] > 0
     st = sim.state()
     p1 = np.array([(m * st["vx"]).sum(), (m * st["vy"]).sum()])
     assert np.abs(p1 - p0).max() < 1e-12 * scale
+    # collisions happened: without walls and body forces only contacts change a velocity
+    changed = np.hypot(st["vx"] - st0["vx"], st["vy"] - st0["vy"]) > 1e-3 * np.hypot(
+        st0["vx"], st0["vy"]
+    )
+    assert changed.sum() >= 2 and touched >= 1, (changed.sum(), touched)
 
 
 def _hertz_energy(sim: Simulation) -> float:
@@ -246,12 +278,13 @@ def test_energy_conserved_without_damping_or_friction():
     )
     sim = Simulation(s)
     e0 = _hertz_energy(sim)
-    collisions = 0
+    touched = 0
     for _ in range(20):
         sim.advance(1000)
-        collisions += sim.diagnostics()["contacts"]
+        touched += sim.diagnostics()["contacts"] > 0
         assert _hertz_energy(sim) == pytest.approx(e0, rel=5e-3)
     assert sim.rebuilds > 1
+    assert touched >= 1  # energy passed through contacts (else only free flight was checked)
 
 
 def test_wall_material_sets_stiffness():

@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from readme_table import TARGETS, block  # noqa: E402
 
-LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)|<img src=\"([^\"]+)\"")
 
 
 def _pages() -> list[Path]:
@@ -29,10 +29,11 @@ def test_readme_is_read_in_five_minutes():
 
 @pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_relative_links_resolve(page):
-    """Reference: the file system. Every relative link of the page (README, CHANGELOG and
-    every page under docs/) names a file or folder that exists."""
+    """Reference: the file system. Every relative link and picture of the page (README,
+    CHANGELOG and every page under docs/) names a file or folder that exists."""
     missing = []
-    for target in LINK.findall(page.read_text()):
+    for md, img in LINK.findall(page.read_text()):
+        target = md or img
         if re.match(r"[a-z]+:", target) or target.startswith("#"):
             continue  # a URL or an anchor of the page itself
         path = (page.parent / target.split("#", 1)[0]).resolve()
@@ -55,6 +56,17 @@ def test_readme_speed_table_is_the_performance_pages():
     absent = [x for x in lines if x not in perf.splitlines()]
     assert not absent, f"README.md's speed block differs from the performance page: {absent[:2]}"
     assert readme.splitlines()[0] == perf.splitlines()[0]  # the same JSON: the same dates
+
+
+def test_readme_pictures_are_small():
+    """The README's pictures are committed PNGs under docs/images/ of at most 100 KB each
+    (renders are never committed)."""
+    pics = re.findall(r'<img src="([^"]+)"', (ROOT / "README.md").read_text())
+    assert pics, "README.md shows no picture"
+    for rel in pics:
+        path = ROOT / rel
+        assert rel.startswith("docs/images/") and path.suffix == ".png", rel
+        assert path.stat().st_size <= 100_000, f"{rel}: {path.stat().st_size} bytes"
 
 
 def test_log_entries_are_indexed():

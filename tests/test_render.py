@@ -30,8 +30,9 @@ _IGNORE_READER_LEAK = pytest.mark.filterwarnings(
 
 
 def _unit_view(**kwargs: object) -> SceneView:
-    """Unit box, 100 px wide, no margin: 100 px/m, pixel (col, row) = (100 x, 100 (1 - y))."""
-    return SceneView(0.0, 1.0, 0.0, 1.0, width_px=100, margin_px=0, **kwargs)  # type: ignore[arg-type]
+    """Unit box, 100 px wide, no margin, no overlay strips: 100 px/m, pixel (col, row) =
+    (100 x, 100 (1 - y))."""
+    return SceneView(0.0, 1.0, 0.0, 1.0, width_px=100, margin_px=0, strips=False, **kwargs)  # type: ignore[arg-type]
 
 
 def _count_frames(path: Path) -> tuple[int, tuple[int, ...]]:
@@ -164,7 +165,7 @@ def test_video_kept_on_exception_and_close_twice(tmp_path: Path) -> None:
 
     close() may be called again afterwards without error; append after close raises.
     """
-    fr = FrameRenderer(SceneView(0.0, 1.0, 0.0, 1.0, width_px=64, margin_px=0))
+    fr = FrameRenderer(SceneView(0.0, 1.0, 0.0, 1.0, width_px=64, margin_px=0, strips=False))
     path = tmp_path / "crash.mp4"
     with pytest.raises(ValueError, match="boom"), VideoWriter(path, fps=5) as video:
         for i in range(3):
@@ -179,24 +180,54 @@ def test_video_kept_on_exception_and_close_twice(tmp_path: Path) -> None:
         video.append(np.zeros((64, 64, 3), np.uint8))
 
 
-def test_flat_box_keeps_overlays_off_the_particles() -> None:
-    """A box 20x wider than tall (a developed toner layer over several image periods): text,
-    title, gauge, band label and legend are drawn in strips above and below the box, so the
-    box's pixels are the same with and without them, and the overlays do change the image.
-    Reference: the same frame rendered without overlays."""
-    band = Band(0.8, 1.2, 0.0, (230, 190, 40), "image area")
-    bare = FrameRenderer(SceneView(0.0, 2.0, 0.0, 0.1, width_px=800, bands=[band]))
-    fr = FrameRenderer(SceneView(0.0, 2.0, 0.0, 0.1, width_px=800, title="flat", bands=[band]))
+@pytest.mark.parametrize(
+    "box",
+    [
+        (0.0, 2.0, 0.0, 0.1),  # 20x wider than tall: a toner layer over several image periods
+        (-0.1, 0.1, 0.0, 0.4),  # 2x taller than wide: the packing vessel
+        (-0.15, 0.15, 0.0, 0.45),  # the hopper
+        (0.0, 1.0, 0.0, 1.0),  # square
+    ],
+    ids=["wide", "tall", "hopper", "square"],
+)
+def test_overlays_stay_outside_the_box(box: tuple[float, float, float, float]) -> None:
+    """In every box shape: text, title, gauge, band label and legend are drawn in strips above
+    and below the box, so the box's pixels (particles, and walls on its edges) are the same with
+    and without them, and the overlays do change the image. Reference: the same frame rendered
+    without overlays."""
+    x0, x1, y0, y1 = box
+    band = Band(x0 + 0.4 * (x1 - x0), x0 + 0.6 * (x1 - x0), y0, (230, 190, 40), "image area")
+    walls = [((x0, y0), (x1, y0)), ((x0, y0), (x0, y1)), ((x1, y0), (x1, y1))]
+    bare = FrameRenderer(SceneView(*box, width_px=800, bands=[band], walls=walls))
+    fr = FrameRenderer(SceneView(*box, width_px=800, title="scene", bands=[band], walls=walls))
     assert fr.height_px == bare.height_px
     rng = np.random.default_rng(0)
-    x, y = rng.uniform(0.0, 2.0, 300), rng.uniform(0.0, 0.1, 300)
-    plain = fr.render(x, y, 0.005, 0)
+    r = 0.01 * min(x1 - x0, y1 - y0)
+    x, y = rng.uniform(x0 + r, x1 - r, 300), rng.uniform(y0 + r, y1 - r, 300)
+    # particles in the corners, where overlays used to sit
+    x = np.concatenate([x, [x0 + r, x0 + r, x1 - r, x1 - r]])
+    y = np.concatenate([y, [y0 + r, y1 - r, y0 + r, y1 - r]])
+    plain = fr.render(x, y, r, 0)
     full = fr.render(
-        x, y, 0.005, 0,
-        text_lines=["t = 1 ms", "step 10"], bar=(1200.0, -300.0, 1200.0, "roll +1200 V"),
-        legend=[(0, "small"), (1, "large")],
+        x, y, r, 0,
+        text_lines=["t = 550.000 ms", "step 220000", "N = 149"],
+        bar=(1200.0, -300.0, 1200.0, "roll +1200 V"),
+        legend=[(0, "r = 5 mm"), (1, "r = 10 mm")],
     )  # fmt: skip
-    px, py = fr.world_to_px([0.0, 2.0], [0.1, 0.0])
-    inside = (slice(int(py[0]) + 1, int(py[1])), slice(int(px[0]) + 1, int(px[1])))
+    px, py = fr.world_to_px([x0, x1], [y1, y0])
+    inside = (slice(int(py[0]) - 1, int(py[1]) + 2), slice(int(px[0]) - 1, int(px[1]) + 2))
     assert np.array_equal(plain[inside], full[inside])
     assert (plain != full).any(axis=2).sum() > 500  # the overlays are drawn (outside)
+
+
+def test_default_text_is_legible() -> None:
+    """Reference: the default text height, FONT_FRACTION of the width and at least 12 px
+    (16 px at the default 800 px); the time line's glyphs are that tall in the image."""
+    from taichi_dem.render import FONT_FRACTION, MIN_FONT_PX
+
+    fr = FrameRenderer(SceneView(0.0, 1.0, 0.0, 1.0, width_px=800))
+    assert fr._font_px == max(MIN_FONT_PX, round(800 * FONT_FRACTION)) == 16
+    assert FrameRenderer(SceneView(0.0, 1.0, 0.0, 1.0, width_px=300))._font_px == MIN_FONT_PX
+    img = fr.render([], [], [], [], text_lines=["t = 1 ms"])
+    rows = np.nonzero((img[: fr._title_px + 20] < 128).all(axis=2).any(axis=1))[0]
+    assert rows.size and rows.max() - rows.min() + 1 >= 11  # 't' and '=' span most of 16 px

@@ -69,16 +69,51 @@ def one_period() -> dict:
     return out
 
 
+def free_flight_developed(dt: float = 2e-7) -> int:
+    """Toner of the toner scene that end one period on the OPC inside the image area when each
+    flies alone: q E / m from the numpy reference field (electrostatics.field, Eqs. 32-38)
+    under the Fig. 8 waveform, symplectic Euler at dt, the OPC and the roll as frictionless
+    stops (a toner pressed into a plate stays on it and slides along it), no toner-toner
+    contacts. The same count (19) at dt = 1e-8, 5e-8, 1e-7 and 2e-7 s."""
+    from taichi_dem.electrostatics import FieldParams, field
+    from taichi_dem.generate import build_particles
+
+    s = load_scene(TONER)
+    es, parts = s.forces.electrostatic, build_particles(s)
+    p = FieldParams(es.half_period, es.image_half_width, es.gap, es.v_charge, es.n_terms)
+    r = parts.radius
+    qm = 0.02  # C/kg, the scene's Q/M
+    x, y = parts.x.copy(), parts.y.copy()
+    vx, vy = np.zeros_like(x), np.zeros_like(y)
+    period, h, ll = 1.0 / es.frequency, es.gap, es.half_period
+    for k in range(int(round(period / dt))):
+        v = es.v_high if k * dt < es.duty * period else es.v_low
+        ex, ey = field(x, np.clip(y, 0.0, h), v, p)
+        vx += qm * ex * dt
+        vy += qm * ey * dt
+        x = (x + vx * dt + ll) % (2 * ll) - ll
+        y += vy * dt
+        lo, hi = y < r, y > h - r
+        y[lo], vy[lo] = r[lo], np.maximum(vy[lo], 0.0)
+        y[hi], vy[hi] = (h - r)[hi], np.minimum(vy[hi], 0.0)
+    return int(((np.abs(x) < es.image_half_width) & (y < 0.5 * h)).sum())
+
+
 def test_one_period_develops_the_image_area(one_period):
     """After one period of the Fig. 8 waveform (+1200 V first, then -300 V) toner lies on the
     OPC inside the image area, no toner is fog or still in flight, and none went through a
-    wall (Fig. 11).
+    wall (Fig. 11); as many as fly there alone.
 
     Reference: the image area at 0 V is a potential well for positive toner (Fig. 10), while
-    over the 500 V OPC the -300 V roll pulls toner back.
+    over the 500 V OPC the -300 V roll pulls toner back; the count against an independent
+    integration of each toner alone in the numpy reference field (free_flight_developed: 19).
+    The engine's toner also touch each other where they pile up in the well (20 developed at
+    c25a4a4): the counts agree within 2.
     """
     d = one_period
-    assert d["image_area"]["count"] >= 10
+    ref = free_flight_developed()
+    assert ref > 0
+    assert abs(d["image_area"]["count"] - ref) <= 2, (d["image_area"]["count"], ref)
     assert d["lost"]["count"] == 0
     assert d["fog"]["count"] == 0
     assert d["in_flight"]["count"] == 0

@@ -11,25 +11,31 @@ from .schema import ON, _meta, _non_negative, _positive
 
 @dataclass
 class Distribution:
-    """A random variable: normal or lognormal (median and sigma of log), clipped to [min, max]."""
+    """A random variable: normal or lognormal (median and sigma of log), clipped to [min, max];
+    mean, std, median, min and max are in the unit of what it draws (m for radii, C/kg for
+    Q/M), sigma has none."""
 
     distribution: Literal["normal", "lognormal"] = field(metadata=_meta("law"))
     mean: float | None = field(
-        default=None, metadata=_meta("normal: mean", applies=("distribution", ("normal",)))
+        default=None,
+        metadata=_meta("normal: mean", "as drawn", applies=("distribution", ("normal",))),
     )
     std: float | None = field(
         default=None,
-        metadata=_meta("normal: standard deviation", applies=("distribution", ("normal",))),
+        metadata=_meta(
+            "normal: standard deviation", "as drawn", applies=("distribution", ("normal",))
+        ),
     )
     median: float | None = field(
-        default=None, metadata=_meta("lognormal: median", applies=("distribution", ("lognormal",)))
+        default=None,
+        metadata=_meta("lognormal: median", "as drawn", applies=("distribution", ("lognormal",))),
     )
     sigma: float | None = field(
         default=None,
         metadata=_meta("lognormal: sigma of ln", applies=("distribution", ("lognormal",))),
     )
-    min: float | None = field(default=None, metadata=_meta("lower clip"))
-    max: float | None = field(default=None, metadata=_meta("upper clip"))
+    min: float | None = field(default=None, metadata=_meta("lower clip", "as drawn"))
+    max: float | None = field(default=None, metadata=_meta("upper clip", "as drawn"))
 
 
 @dataclass

@@ -54,7 +54,8 @@ def scene_view(sim: Any, width: int) -> SceneView:
 
 
 def size_classes(radius: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]:
-    """Colour index by radius (distinct radii, or 4 bins for continuous sizes) and a legend."""
+    """Colour index by radius (distinct radii, or the 4 quartiles of continuous sizes, labelled
+    with their radius ranges) and a legend."""
     uniq = np.unique(radius)
     if uniq.size <= 6:
         idx = np.searchsorted(uniq, radius)
@@ -65,7 +66,11 @@ def size_classes(radius: np.ndarray) -> tuple[np.ndarray, list[tuple[int, str]]]
         return idx, legend
     edges = np.quantile(radius, [0.25, 0.5, 0.75])
     idx = np.searchsorted(edges, radius)
-    return idx, [(k, f"size quartile {k + 1}") for k in range(4)]
+    bounds = [float(radius.min()), *map(float, edges), float(radius.max())]
+    scale, unit = (1e6, "um") if bounds[-1] < 1e-3 else (1e3, "mm")
+    return idx, [
+        (k, f"r {bounds[k] * scale:.3g}-{bounds[k + 1] * scale:.3g} {unit}") for k in range(4)
+    ]
 
 
 class Frames(Operation):

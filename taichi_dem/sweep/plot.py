@@ -1,7 +1,9 @@
 """sweep.png: a summary figure of the completed runs against a swept value, one line per series.
 
-matplotlib's object API on the Agg canvas (no pyplot, no global backend switch), as in
-:mod:`taichi_dem.toner_plots`.
+The axes are labelled with each key's name and unit from the scene's declarations (or a
+summary figure's key), in the unit of the field (:mod:`taichi_dem.quantities`: V, um, ng,
+mg/cm^2); sweep.csv keeps the SI values. matplotlib's object API on the Agg canvas (no pyplot,
+no global backend switch), as in :mod:`taichi_dem.toner_plots`.
 """
 
 from __future__ import annotations
@@ -13,10 +15,11 @@ from typing import Any
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ..quantities import axis_label, quantity
 from .spec import Run, Sweep, format_value, is_number
 from .table import ResultTable
 
-__all__ = ["plot_sweep", "series_of"]
+__all__ = ["plot_sweep", "series_of", "sweep_figure"]
 
 
 def series_of(sweep: Sweep, table: ResultTable) -> dict[str, list[tuple[Any, float]]]:
@@ -48,25 +51,40 @@ def _label(run: Run, keys: list[str]) -> str:
     )
 
 
-def plot_sweep(sweep: Sweep, table: ResultTable, path: Path, dpi: int = 150) -> Path | None:
-    """Plot plot.y against plot.x of the completed runs to path; None when none completed."""
+def sweep_figure(sweep: Sweep, table: ResultTable) -> Figure | None:
+    """The figure of plot.y against plot.x of the completed runs; None when none completed."""
     assert sweep.plot is not None and sweep.plot.y is not None
     lines = series_of(sweep, table)
     if not lines:
         return None
+    xs_all = [float(x) for pts in lines.values() for x, _ in pts if is_number(x)]
+    numeric_x = len(xs_all) == sum(len(p) for p in lines.values())
+    if numeric_x:
+        xlabel, fx = axis_label(sweep.plot.x, xs_all)
+    else:
+        xlabel, fx = quantity(sweep.plot.x).name, 1.0
+    ylabel, fy = axis_label(sweep.plot.y, [y for pts in lines.values() for _, y in pts])
     fig = Figure(figsize=(6.5, 4.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     for label, pts in lines.items():
-        xs = [x if is_number(x) else format_value(x) for x, _ in pts]
-        ax.plot(xs, [y for _, y in pts], marker="o", lw=1.2, ms=4, label=label or None)
-    ax.set_xlabel(sweep.plot.x)
-    ax.set_ylabel(sweep.plot.y)
+        xs = [x * fx if numeric_x else format_value(x) for x, _ in pts]
+        ax.plot(xs, [y * fy for _, y in pts], marker="o", lw=1.2, ms=4, label=label or None)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.grid(True, lw=0.4, alpha=0.5)
     n = sum(len(p) for p in lines.values())
     ax.set_title(f"sweep {sweep.name}: {n} of {len(sweep.runs)} runs completed", fontsize=9)
     if len(lines) > 1 or next(iter(lines)):
         ax.legend(fontsize=8)
+    return fig
+
+
+def plot_sweep(sweep: Sweep, table: ResultTable, path: Path, dpi: int = 150) -> Path | None:
+    """Plot plot.y against plot.x of the completed runs to path; None when none completed."""
+    fig = sweep_figure(sweep, table)
+    if fig is None:
+        return None
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     return path
