@@ -209,6 +209,68 @@ def _describe(args: argparse.Namespace, scene: Any, sim: Any, est: Any) -> None:
     )
 
 
+def _check(args: argparse.Namespace, scene: Any, est: Any) -> int:
+    """--check: the memory estimate and the stability limit first (from the scene alone,
+    within seconds at any size), a pour that cannot be placed refused at once; then the
+    particles placed and checked as a run would (progress every few seconds), on the host
+    only: nothing is allocated on the device, nothing compiled."""
+    from . import partition, preflight, resources
+    from .checks import check_friction, check_particles
+    from .config import scene_warnings
+    from .generate import build_particles_and_rng
+    from .model import lattice_spacing
+    from .simulation import auto_layout, precision_warnings, scene_box
+    from .walls import WallSet
+
+    t0 = time.perf_counter()
+    pre = preflight.stability(scene)
+    sim = scene.simulation
+    mode = sim.mode if sim.mode != "auto" else auto_layout(args.arch, pre.particles, args.threads)
+    print(preflight.describe(scene, est, pre, args.arch, mode), file=sys.stderr, flush=True)
+    resources.check(scene)  # too large for this machine: exit 4, after the line above
+    if sim.dt > pre.dt_limit and not sim.allow_unstable_dt:
+        raise SceneError(
+            "simulation.dt",
+            f"got {sim.dt:g} s; the contact stability limit is {pre.dt_limit:.4g} s "
+            f"({pre.mode}); use dt <= {pre.dt_limit:.4g} or set simulation.allow_unstable_dt: "
+            "true",
+        )
+    warnings = preflight.check_pours(scene) + scene_warnings(scene)
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr, flush=True)
+    last = [time.perf_counter()]
+
+    def progress(path: str, placed: int, count: int) -> None:
+        now = time.perf_counter()
+        if now - last[0] >= 5.0:
+            last[0] = now
+            left = (count - placed) * (now - t_place) / placed
+            print(
+                f"placing {path}: {placed:,} of {count:,} (about {left:,.0f} s more; Ctrl-C stops)",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    t_place = time.perf_counter()
+
+    particles, _ = build_particles_and_rng(scene, progress)
+    walls = WallSet.from_scene(scene, list(scene.materials))
+    check_particles(scene, particles, walls)
+    check_friction(scene, particles, walls)
+    box = scene_box(scene, particles, walls)
+    rmax = float(particles.radius.max())
+    cell = 2.0 * rmax + scene.contact.skin * rmax
+    grid = partition.grid_layout(box, cell, scene.domain.periodic_x, particles.n)
+    for w in precision_warnings(scene, lattice_spacing(grid), float(particles.radius.min())):
+        print(f"warning: {w}", file=sys.stderr)
+    print(
+        f"{scene.name}: {particles.n:,} particles placed and checked in "
+        f"{time.perf_counter() - t0:.1f} s",
+        file=sys.stderr,
+    )
+    return 0
+
+
 def _main(args: argparse.Namespace, t0: float) -> int:
     if args.schema:
         print(schema_json() if args.schema == "json" else schema_markdown())
@@ -221,9 +283,11 @@ def _main(args: argparse.Namespace, t0: float) -> int:
     from . import resources
 
     scene = load_scene(args.scene, args.overrides)
+    if args.check and not args.resume:
+        return _check(args, scene, resources.estimate(scene))
     est = resources.check(scene)
     if args.check:
-        sim, _ = _simulation(args, scene, Path(args.resume) if args.resume else None)
+        sim, _ = _simulation(args, scene, Path(args.resume))
         _describe(args, scene, sim, est)
         for w in sim.warnings:  # a run prints them (once) with its summary
             print(f"warning: {w}", file=sys.stderr)

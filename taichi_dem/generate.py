@@ -65,8 +65,15 @@ def _radii(g: ParticleGroup, path: str, rng: np.random.Generator) -> np.ndarray:
     return r
 
 
-def _pour(g: ParticleGroup, r: np.ndarray, path: str, rng: np.random.Generator) -> np.ndarray:
-    """Random sequential placement without overlap inside the region (largest first)."""
+def _pour(
+    g: ParticleGroup,
+    r: np.ndarray,
+    path: str,
+    rng: np.random.Generator,
+    progress: Any = None,
+) -> np.ndarray:
+    """Random sequential placement without overlap inside the region (largest first);
+    progress(path, placed, count) is called every 2^16 particles where given."""
     assert g.region is not None
     x0, y0, x1, y1 = g.region
     order = np.argsort(-r)
@@ -96,6 +103,8 @@ def _pour(g: ParticleGroup, r: np.ndarray, path: str, rng: np.random.Generator) 
                 pos[k] = p
                 placed.append(k)
                 grid.setdefault((ci, cj), []).append(k)
+                if progress is not None and not len(placed) & 0xFFFF:
+                    progress(path, len(placed), r.size)
                 break
         else:
             raise SceneError(
@@ -211,7 +220,9 @@ def _rows_to_arrays(
     )
 
 
-def _group(scene: SceneConfig, gi: int, rng: np.random.Generator) -> ParticleArrays:
+def _group(
+    scene: SceneConfig, gi: int, rng: np.random.Generator, progress: Any = None
+) -> ParticleArrays:
     g = scene.particles[gi]
     path = f"particles.{gi}"
     if g.kind == "list":
@@ -225,7 +236,7 @@ def _group(scene: SceneConfig, gi: int, rng: np.random.Generator) -> ParticleArr
         rows = [(f"{path}.file {f} line {line}", row) for line, row in lines]
         return _rows_to_arrays(rows, g, scene, gi)
     r = _radii(g, path, rng)
-    pos = _pour(g, r, path, rng) if g.kind == "pour" else _layer(g, r, path, rng)
+    pos = _pour(g, r, path, rng, progress) if g.kind == "pour" else _layer(g, r, path, rng)
     n = r.size
     v = g.velocity or [0.0, 0.0]
     if g.charge_to_mass_distribution is not None:
@@ -254,11 +265,12 @@ def build_particles(scene: SceneConfig) -> ParticleArrays:
     return build_particles_and_rng(scene)[0]
 
 
-def build_particles_and_rng(scene: SceneConfig) -> tuple[ParticleArrays, Any]:
+def build_particles_and_rng(scene: SceneConfig, progress: Any = None) -> tuple[ParticleArrays, Any]:
     """The particles of a scene and the state of the random generator after drawing them
-    (``numpy.random.Generator.bit_generator.state``; checkpoints keep it)."""
+    (``numpy.random.Generator.bit_generator.state``; checkpoints keep it). progress: see
+    :func:`_pour`."""
     rng = np.random.default_rng(scene.simulation.seed)
-    parts = [_group(scene, gi, rng) for gi in range(len(scene.particles))]
+    parts = [_group(scene, gi, rng, progress) for gi in range(len(scene.particles))]
     particles = ParticleArrays(
         *[
             np.concatenate([getattr(p, f) for p in parts])
