@@ -58,6 +58,7 @@ def check_particles(scene: SceneConfig, p: ParticleArrays, walls: WallSet) -> No
     contact.max_overlap_ratio of R* at the start (the overlap the time step is sized for), and
     particles on the wrong side of a wall. Shallower overlaps, such as those of a settled
     packing read from a file, are contacts and start with zero tangential history."""
+    check_gap(scene, p)
     pos = np.stack([p.x, p.y], axis=1)
     ratio = scene.contact.max_overlap_ratio
     period = None
@@ -91,6 +92,26 @@ def check_particles(scene: SceneConfig, p: ParticleArrays, walls: WallSet) -> No
                     f"{-dist[q, k]:.3g} m (more than contact.max_overlap_ratio = {ratio:g} of "
                     f"its radius); move it to the free side",
                 )
+
+
+def check_gap(scene: SceneConfig, p: ParticleArrays) -> None:
+    """With an enabled development field, every particle centre starts in the gap
+    0 <= y <= forces.electrostatic.gap, where the field of Eqs. 32-38 holds (outside it the
+    field would be that of the nearest electrode: clamped, not physical)."""
+    es = scene.forces.electrostatic
+    if es is None or not es.enabled or p.n == 0:
+        return
+    h = es.gap
+    out = np.nonzero((p.y < -1e-9 * h) | (p.y > h * (1 + 1e-9)))[0]
+    if out.size:
+        q = int(out[0])
+        raise SceneError(
+            f"particles.{int(p.group[q])}",
+            f"particle {q} starts at y = {p.y[q]:g} m, outside the gap 0 <= y <= "
+            f"forces.electrostatic.gap = {h:g} m where the development field holds (the OPC "
+            f"at y = 0, the roll at y = gap); {out.size} particle(s) are outside: move them "
+            "into the gap or widen it",
+        )
 
 
 def check_friction(scene: SceneConfig, p: ParticleArrays, walls: WallSet) -> None:

@@ -34,7 +34,9 @@ EXIT_CODES = """exit codes:
   1    internal error (a bug: rerun with --debug for the traceback and report it)
   2    bad input: scene file, --set value, command-line option, output folder
   3    numerical failure: the blow-up guard stopped the run (NaN/inf, a particle moving
-       more than its radius in one step, or passing through a wall)
+       more than its radius in one step, or passing through a wall), or particles left
+       the region the physics holds in (the domain, the development gap; the guard stops
+       on them as LAMMPS stops on lost atoms)
   4    resources: a contact table would exceed contact.max_capacity, or the scene needs
        more memory than the machine has
   5    output failure: writing an output failed (disk full, permissions)
@@ -116,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _error_code(exc: BaseException) -> int:
-    from .operations import OutputError
+    from .operations import LostParticlesError, OutputError
     from .resources import ResourceError
     from .runner import Interrupted
 
@@ -137,6 +139,8 @@ def _error_code(exc: BaseException) -> int:
         return 130
     if isinstance(exc, OutputError):
         return _fail(5, str(exc))
+    if isinstance(exc, LostParticlesError):
+        return _fail(3, str(exc))
     if isinstance(exc, ResourceError):
         return _fail(4, str(exc))
     if sim_mod is not None and isinstance(exc, sim_mod.CapacityError):
@@ -300,12 +304,21 @@ def _main(args: argparse.Namespace, t0: float) -> int:
         return _fail(
             2, f"--resume {args.resume!r}: no such folder; give the output folder of a run"
         )
+    sim = origin = None
+    if not args.resume:
+        # a folder that would be refused is refused before the particles are built (and
+        # the scene is refused before the folder is touched: nothing is made or cleaned)
+        if out.is_dir():
+            with FolderLock(out, key=key):
+                prepare_folder(out, args.overwrite, False, default_for, key, dry=True)
+        sim, origin = _simulation(args, scene, None)
     # the folder's lock first: nothing in it is read for a restart, cleaned or written before
     with FolderLock(out, key=key) as lock:
         note = prepare_folder(out, args.overwrite, bool(args.resume), default_for, key)
         if note:
             print(note, file=sys.stderr)
-        sim, origin = _simulation(args, scene, out if args.resume else None)
+        if sim is None:
+            sim, origin = _simulation(args, scene, out)
         _describe(args, scene, sim, est)
         summary = run_scene(
             sim,

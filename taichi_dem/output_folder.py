@@ -171,10 +171,12 @@ def prepare_folder(
     resume: bool = False,
     default_for: str | None = None,
     key: str = "--out",
+    dry: bool = False,
 ) -> str | None:
     """Check (and for overwrite or a default folder, clean) the output folder; call it with
     the folder's lock held. default_for: the scene name when out is that scene's default
-    folder (no --out given). Returns a line for the user when earlier outputs were replaced.
+    folder (no --out given). dry: only check (raise what a real call would), change nothing.
+    Returns a line for the user when earlier outputs were (or would be) replaced.
     """
     if out.exists() and not out.is_dir():
         raise FolderError(f"{key} {str(out)!r} is a file, not a folder; give a folder path")
@@ -183,7 +185,8 @@ def prepare_folder(
         present = [p for p in out.iterdir() if p.name != ".lock"]
         visible = [p.name for p in present if not p.name.startswith(".")]
         if overwrite:
-            _remove_owned(out)
+            if not dry:
+                _remove_owned(out)
         elif visible:
             if default_for is None:
                 raise FolderError(
@@ -191,9 +194,11 @@ def prepare_folder(
                     "folder, --overwrite (removes only what a run writes) or --resume "
                     "(continues its last checkpoint)"
                 )
-            note = _replace_default(out, present, default_for, key)
-        else:
+            note = _replace_default(out, present, default_for, key, dry)
+        elif not dry:
             _remove_owned(out)  # stray temporary files of an earlier run
+    if dry:
+        return note
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write_test.{os.getpid()}"
@@ -212,7 +217,7 @@ def prepare_folder(
     return note
 
 
-def _replace_default(out: Path, present: list[Path], name: str, key: str) -> str:
+def _replace_default(out: Path, present: list[Path], name: str, key: str, dry: bool) -> str:
     """Replace an earlier completed run of scene `name` in its default folder (see the
     module docstring); the line that says so."""
     where = str(out)
@@ -243,7 +248,8 @@ def _replace_default(out: Path, present: list[Path], name: str, key: str) -> str
             )
     steps = f", {prev['steps']} steps" if prev and "steps" in prev else ""
     status = status or "no summary"
-    _remove_owned(out)
+    if not dry:
+        _remove_owned(out)
     return (
         f"{where}: replacing the outputs of the previous run of {name} ({status}{steps}); "
         "give --out DIR to keep a run's outputs"

@@ -279,13 +279,14 @@ def _act(run: Run, ops: list[Operation], step: int) -> None:
 
 
 def _status(exc: BaseException) -> str:
+    from .operations import LostParticlesError
     from .simulation import BlowUpError, CapacityError
 
     if isinstance(exc, Interrupted):
         return f"interrupted: {exc}"
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted: SIGINT"
-    if isinstance(exc, BlowUpError | CapacityError):
+    if isinstance(exc, BlowUpError | CapacityError | LostParticlesError):
         return f"stopped: {exc}"
     if isinstance(exc, OutputError):
         return f"failed writing output: {exc}"

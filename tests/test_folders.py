@@ -140,3 +140,13 @@ def test_a_stale_lock_of_a_killed_run_does_not_block(tmp_path, capsys):
     short = fk.write_scene(tmp_path / "short", fk.tiny())
     assert main([str(short), "--quiet", "--out", str(out), "--overwrite"]) == 0
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+
+
+def test_a_rerun_refused_for_its_scene_leaves_the_default_folder_alone(tmp_path, monkeypatch):
+    """A rerun into the default folder whose scene is refused when the simulation is built
+    (dt beyond the stability limit) exits 2 before the folder is touched: the previous run's
+    outputs are all still there, unchanged."""
+    path, out = _completed(tmp_path, monkeypatch)
+    before = fk.snapshot(out)
+    assert main([str(path), "--quiet", "--set", "simulation.dt=1e-4"]) == 2
+    assert fk.snapshot(out) == before

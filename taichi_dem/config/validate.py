@@ -184,6 +184,44 @@ def _check_domain_and_field(s: SceneConfig) -> None:
                 )
 
 
+def _check_electrodes(s: SceneConfig) -> None:
+    """An enabled development field (Eqs. 32-38) and the space charge put the OPC at y = 0
+    and the roll at y = forces.electrostatic.gap: a horizontal half-plane facing up (an OPC)
+    elsewhere than y = 0, or facing down (a roll) elsewhere than y = gap, contradicts them."""
+    es = s.forces.electrostatic
+    if es is None or not es.enabled:
+        return
+    tol = 1e-9 * es.gap
+    walls = [(f"walls.{k}", w) for k, w in enumerate(s.walls)]
+    if s.vessel is not None:
+        floor = s.vessel.floor
+        if abs(floor) > tol:
+            raise SceneError(
+                "vessel.floor",
+                f"got {floor:g} m; forces.electrostatic puts the OPC at y = 0 (the field of "
+                "Eqs. 32-38 and the electrode images assume it): set vessel.floor: 0",
+            )
+    for key, w in walls:
+        if w.kind != "halfplane" or w.normal is None or w.point is None or w.normal[0] != 0:
+            continue
+        y = float(w.point[1])
+        name = f" ({w.name})" if w.name else ""
+        if w.normal[1] > 0 and abs(y) > tol:
+            raise SceneError(
+                f"{key}.point",
+                f"the wall{name} facing up is at y = {y:g} m, but forces.electrostatic puts "
+                "the OPC at y = 0 (the field of Eqs. 32-38 and the electrode images assume "
+                "it); move the wall to y = 0 (and the scene with it)",
+            )
+        if w.normal[1] < 0 and abs(y - es.gap) > tol:
+            raise SceneError(
+                f"{key}.point",
+                f"the wall{name} facing down is at y = {y:g} m, but forces.electrostatic.gap "
+                f"= {es.gap:g} m puts the roll there (the field and the electrode images "
+                "assume it); make them equal",
+            )
+
+
 def _check_space_charge(s: SceneConfig) -> None:
     """forces.space_charge: one of tolerance and n_modes; an enabled field needs the
     electrostatic gap and a periodic box at least 2 n_sub + 1 bins of the cut-off wide."""
@@ -258,6 +296,7 @@ def _validate(s: SceneConfig) -> None:
         _vec2(s.forces.gravity, "forces.gravity")
     _check_walls(s)
     _check_domain_and_field(s)
+    _check_electrodes(s)
     _check_space_charge(s)
     check_particles(s)
     _check_without_effect(s)

@@ -12,6 +12,7 @@ from .base import Operation, OutputError, Run, Trigger
 from .checkpoints import Checkpoints
 from .development import DevelopmentSeries
 from .frames import Frames, scene_view, size_classes
+from .lost import LostParticles, LostParticlesError
 from .state_files import FinalState, write_state
 from .timeseries import TimeSeries
 from .vtk_frames import VTKFrames
@@ -28,6 +29,7 @@ def operations_for(sim: Any, total: int, gui: bool = False) -> list[Operation]:
     if toner_scene:
         ops.append(FieldPlots())
     ops.append(TimeSeries(sample))
+    ops.append(LostParticles(sample))
     if o.png or o.video or gui:
         ops.append(Frames(frame, o.png, o.video, gui))
     if o.vtk:
@@ -48,6 +50,8 @@ __all__ = [
     "FieldPlots",
     "FinalState",
     "Frames",
+    "LostParticles",
+    "LostParticlesError",
     "Operation",
     "OutputError",
     "PackingMetrics",
