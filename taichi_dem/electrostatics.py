@@ -90,6 +90,7 @@ class FieldParams:
 
     The defaults are the paper's values (Fig. 10 caption and Table 2): ``L = 200 um``,
     ``b = 30 um`` (image width 60 um), ``h = 200 um``, ``V_ch = 500 V``, ``N = 50``.
+    ``profile``, ``gain``: see the attributes' comments (for the plots of a scene).
     """
 
     half_period_m: float = 200e-6
@@ -97,6 +98,11 @@ class FieldParams:
     gap_m: float = 200e-6
     v_charge_V: float = 500.0
     n_terms: int = 50
+    #: a latent image (:class:`taichi_dem.latent_image.Profile`) replacing the step of Eq. 32
+    #: in the plots (the field functions here are Eqs. 32-38's own), and the share of the roll
+    #: voltage across the gap with a dielectric OPC
+    profile: Any = None
+    gain: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("half_period_m", "image_half_width_m", "gap_m"):

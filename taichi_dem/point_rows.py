@@ -104,6 +104,7 @@ def phi_derivative(u: npt.ArrayLike) -> Any:
     return (-2.0 + 3.0 * flat**2 * s3 - 3.0 * flat**4 * s5).reshape(uu.shape)
 
 
+@lru_cache(maxsize=16)
 def reach_u(tol: float) -> float:
     """Smallest ``u`` beyond which ``phi(u) / (2 u) <= tol``: there the screened term of (R3)
     is below ``tol`` of the line's own field at that distance (``q phi / (4 pi eps0 rho^2)``

@@ -35,6 +35,7 @@ from .model import Model, Structure, components, mass_and_inertia
 from .runtime import current_arch, current_precision, generation, init_taichi, threads_or_cores
 from .stability import stability_limit
 from .state import Capacity, Scratch, State
+from .toner import resolve_depth
 from .walls import WallSet
 
 __all__ = ["BlowUpError", "CapacityError", "Simulation", "StabilityLimit", "mass_and_inertia"]
@@ -147,6 +148,7 @@ class Simulation:
             check_memory(scene)
             particles, self.rng_state = build_particles_and_rng(scene)
         self.particles = particles
+        resolve_depth(scene, particles)  # forces.space_charge.supply_mass_per_area -> depth
         self.walls = WallSet.from_scene(scene, list(scene.materials))
         check_particles(scene, self.particles, self.walls)
         check_friction(scene, self.particles, self.walls)

@@ -66,12 +66,15 @@ per bin, per mode or per colour), so the result is bitwise the same for any thre
 
 import math
 import warnings
+from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import taichi as ti
 
+from taichi_dem import layered_strip as ls
+from taichi_dem import point_rows as pr
 from taichi_dem.arrays import Bundle
 from taichi_dem.space_charge_stages import (
     _N_COLS,
@@ -83,6 +86,7 @@ from taichi_dem.space_charge_stages import (
     sc_stages,
     sc_tabulate,
 )
+from taichi_dem.strip_field import EPS0
 
 # the standalone kernel passes its arrays to the stages as one bundle object, built by a plain
 # Python call at compile time (as the engine does); Taichi warns about such calls
@@ -110,13 +114,39 @@ __all__ = [
 ND1 = ti.types.ndarray(ndim=1)
 
 
-#: names of the runtime scalars the stages read (``p_``: d.prm, ``i_``: d.iprm)
-REAL_PARAMS = ("x0", "period", "width", "gap", "ymin", "self", "inv_depth")
-INT_PARAMS = ("n", "nb", "sub", "modes", "sym", "or", "oi", "ov")
+#: names of the runtime scalars the stages read (``p_``: d.prm, ``i_``: d.iprm); the second
+#: lines are those of the rows (point_rows) and of the dielectric OPC (layered_strip), whose
+#: tables lie in this field's block of d.aux (offsets ``o_*`` relative to it, ``i_aux``)
+REAL_PARAMS = (
+    "x0", "period", "width", "gap", "ymin", "self", "inv_depth",
+    "row_t", "inv_row_t", "reach2", "phi_inv_du", "layer_d", "tab_inv", "ytab_inv", "xtab_inv",
+)  # fmt: skip
+INT_PARAMS = (
+    "n", "nb", "sub", "modes", "sym", "or", "oi", "ov",
+    "aux", "n_phi", "o_phi", "n_rimg", "o_rimg", "n_fimg", "o_fimg", "o_taba", "nya", "o_tabb",
+    "nyb", "nxt", "o_modes", "o_ytab", "nyt", "o_xtab", "nxtab",
+)  # fmt: skip
+#: the parameters of REAL_PARAMS and INT_PARAMS that aux_block sets (the rest: geometry)
+AUX_REALS = REAL_PARAMS[7:]
+AUX_INTS = INT_PARAMS[9:]
+
+
+class _Index(SimpleNamespace):
+    """A namespace compared by identity (hashable: a kernel's template argument)."""
+
+    __hash__ = object.__hash__  # type: ignore[assignment]
+
+    def __eq__(self, other: object) -> bool:
+        return self is other
 
 
 def SpaceChargeIndex(  # noqa: N802
-    lam_col: int, part: Any = None, gate: int = -1, **indices: int
+    lam_col: int,
+    part: Any = None,
+    gate: int = -1,
+    rows: bool = False,
+    layer: bool = False,
+    **indices: int,
 ) -> SimpleNamespace:
     """Static indices of the stages' runtime scalars: ``p_<name>`` in ``d.prm`` for
     REAL_PARAMS (``x0``, ``period``, ``width`` [m]: box origin, period, bin width; ``gap``
@@ -127,16 +157,21 @@ def SpaceChargeIndex(  # noqa: N802
     ``d.qmat[i]`` itself for ``lam_col = -1``. ``part``: the engine's Partition when positions
     are in local frames (``d.kin`` relative to ``d.org``; its ``absolute`` gives metres), None
     when ``d.kin`` holds absolute positions (standalone, float64 engine). ``gate``: index in
-    ``d.flags`` of the engine's evaluate-this-step flag (``refresh_every``), -1: always."""
+    ``d.flags`` of the engine's evaluate-this-step flag (``refresh_every``), -1: always.
+    ``rows``, ``layer`` (compile time): add the rows' screened term (each disc a row of point
+    charges along z) and the dielectric OPC's correction (near tables, free images and the
+    layered eigenmodes far away)."""
     want = {f"p_{k}" for k in REAL_PARAMS} | {f"i_{k}" for k in INT_PARAMS}
     if set(indices) != want:
         raise ValueError(f"SpaceChargeIndex needs exactly {sorted(want)}, got {sorted(indices)}")
     local = part is not None and bool(getattr(part, "local", False))
-    return SimpleNamespace(
+    return _Index(
         lam_col=int(lam_col),
         part=part if local else None,
         local=local,
         gate=int(gate),
+        rows=bool(rows),
+        layer=bool(layer),
         **{k: int(v) for k, v in indices.items()},
     )
 
@@ -145,7 +180,99 @@ def scratch_sizes(n: int, n_bins: int, n_modes: int) -> tuple[int, int, int]:
     """Elements of xr, xi, xv the stages use for ``n`` particles, ``n_bins`` bins, ``M``
     modes (layout in the module docstring)."""
     m = max(int(n_modes), 1)
-    return _N_COLS * n + (2 * n_bins + 3) * m, 3 * n + 2 * n_bins + 1, n
+    return _N_COLS * n + (2 * n_bins + 3) * m, 3 * n + 2 * n_bins + 1, 2 * n
+
+
+@dataclass(frozen=True)
+class AuxBlock:
+    """The tables of the rows and of the dielectric OPC for the stages: ``values`` (float64,
+    this field's block of aux), ``reals`` and ``ints`` (the AUX_REALS and AUX_INTS)."""
+
+    values: np.ndarray
+    reals: dict[str, float]
+    ints: dict[str, int]
+
+
+def row_reach_m(row_spacing_m: float, tol: float) -> float:
+    """Distance beyond which the rows' screened term is left out: ``reach_u(tol) T``."""
+    return pr.reach_u(tol) * row_spacing_m
+
+
+def layer_modes(gap_m: float, layer: ls.Layer, far_m: float, tol: float) -> int:
+    """Far modes of the layered strip for a truncation ``tol`` per far source (units of K)."""
+    return ls.modes_for_tolerance(gap_m, layer, far_m, tol)
+
+
+def aux_block(
+    gap_m: float,
+    width_m: float,
+    n_bins: int,
+    n_sub: int,
+    n_modes: int,
+    row_spacing_m: float | None,
+    reach_m: float,
+    layer: ls.Layer | None,
+) -> AuxBlock:
+    """Build the tables (SI units): the cubic pieces of phi and the image rows within
+    ``reach_m`` (rows); the free-image weights, the near tables for ``|dx| <= (s + 1) w_b``,
+    per far mode ``(k_m, 1 / (2 eps0 N_m), r_m, r_m^s, 1 / (1 - r_m^n_b))`` and the modes'
+    tables of ``psi_m, chi_m`` in y and ``exp(-k_m x)`` across a bin (4-point interpolation,
+    grid steps ``0.25 / k_M``: within 1e-4 of the last mode, itself below the tolerance)."""
+    reals = dict.fromkeys(AUX_REALS, 0.0)
+    ints = dict.fromkeys(AUX_INTS, 0)
+    parts: list[np.ndarray] = []
+    size = 0
+
+    def put(a: np.ndarray) -> int:
+        nonlocal size
+        off = size
+        parts.append(np.asarray(a, np.float64).ravel())
+        size += parts[-1].size
+        return off
+
+    lay = layer if layer is not None else ls.BARE
+    if row_spacing_m is not None:
+        table = pr.phi_table()
+        ints["n_phi"] = table.shape[0]
+        ints["o_phi"] = put(table)
+        reals["phi_inv_du"] = table.shape[0] / pr.PHI_TABLE_U_MAX
+        sig, off, wgt = ls.image_system(gap_m, lay, reach_m)
+        ints["n_rimg"] = sig.size
+        ints["o_rimg"] = put(np.stack([sig, off, wgt], axis=1))
+        reals["row_t"] = row_spacing_m
+        reals["inv_row_t"] = 1.0 / row_spacing_m
+        reals["reach2"] = reach_m * reach_m
+    if not lay.conductor:
+        x_max = (n_sub + 1) * width_m * (1.0 + 1e-9)
+        t = ls.near_tables(gap_m, lay, x_max)
+        ints["n_fimg"] = t.n_images
+        ints["o_fimg"] = put(ls.free_image_weights(lay, t.n_images))
+        ints["o_taba"], ints["nya"] = put(t.a), t.a.shape[1]
+        ints["o_tabb"], ints["nyb"] = put(t.b), t.b.shape[1]
+        ints["nxt"] = t.a.shape[0]
+        reals["tab_inv"] = 1.0 / t.step_m
+        reals["layer_d"] = lay.thickness_m
+        m = max(n_modes, 1)
+        k, norm = ls.eigenmodes(gap_m, lay, m)
+        r = np.exp(-k * width_m)
+        modes = np.stack(
+            [k, 1.0 / (2.0 * EPS0 * norm), r, r**n_sub, 1.0 / (-np.expm1(-k * width_m * n_bins))],
+            axis=1,
+        )
+        ints["o_modes"] = put(modes)
+        step_y = min(0.25 / k[-1], gap_m / 64.0)
+        ny = math.ceil(gap_m / step_y) + 4
+        yg = (np.arange(ny) - 1.0) * step_y
+        ytab = np.stack([np.sin(np.outer(gap_m - yg, k)), np.cos(np.outer(gap_m - yg, k))], -1)
+        ints["o_ytab"], ints["nyt"] = put(ytab), ny
+        reals["ytab_inv"] = 1.0 / step_y
+        step_x = min(0.25 / k[-1], width_m / 16.0)
+        nx = math.ceil(width_m / step_x) + 4
+        xg = (np.arange(nx) - 1.0) * step_x
+        ints["o_xtab"], ints["nxtab"] = put(np.exp(-np.outer(xg, k))), nx
+        reals["xtab_inv"] = 1.0 / step_x
+    values = np.concatenate(parts) if parts else np.zeros(1)
+    return AuxBlock(values, reals, ints)
 
 
 def far_truncation_bound(gap_m: float, far_m: float, n_modes: int) -> float:
@@ -169,12 +296,19 @@ def modes_for_tolerance(gap_m: float, far_m: float, tol: float) -> int:
 # --------------------------------------------------------------------------------------------
 # standalone driver
 # --------------------------------------------------------------------------------------------
-#: the standalone kernel's indices: its own prm / iprm arrays, lam given per particle
-_STANDALONE = SpaceChargeIndex(
-    -1,
-    **{f"p_{k}": i for i, k in enumerate(REAL_PARAMS)},
-    **{f"i_{k}": i for i, k in enumerate(INT_PARAMS)},
-)
+#: the standalone kernel's indices (its own prm / iprm arrays, lam given per particle), one
+#: per compiled variant (rows, layer)
+_STANDALONE = {
+    (rows, layer): SpaceChargeIndex(
+        -1,
+        rows=rows,
+        layer=layer,
+        **{f"p_{k}": i for i, k in enumerate(REAL_PARAMS)},
+        **{f"i_{k}": i for i, k in enumerate(INT_PARAMS)},
+    )
+    for rows in (False, True)
+    for layer in (False, True)
+}
 
 
 @ti.kernel
@@ -187,14 +321,19 @@ def space_charge_kernel(
     xv: ND1,  # type: ignore[valid-type]
     prm: ND1,  # type: ignore[valid-type]
     iprm: ND1,  # type: ignore[valid-type]
+    aux: ND1,  # type: ignore[valid-type]
+    ix: ti.template(),  # type: ignore[valid-type]
 ):
     """Space-charge field [V/m] of line charges ``lam`` [C/m] at positions ``pos`` [m] into
     ``out`` (vec2 ndarrays): the stages in order, one launch; ``xr``, ``xi``, ``xv`` the
     scratch arrays (``scratch_sizes``), ``prm``, ``iprm`` the runtime scalars in the order of
-    REAL_PARAMS and INT_PARAMS."""
+    REAL_PARAMS and INT_PARAMS, ``aux`` the tables (``aux_block``), ``ix`` the variant's
+    index namespace."""
     sc_stages(
-        Bundle(None, kin=pos, qmat=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, fcache=out),
-        _STANDALONE,
+        Bundle(
+            None, kin=pos, qmat=lam, xr=xr, xi=xi, xv=xv, prm=prm, iprm=iprm, aux=aux, fcache=out
+        ),
+        ix,
     )
 
 
@@ -221,6 +360,11 @@ class SpaceChargeField:
             with stride ``s + 1`` so parallel threads never write the same particle) instead
             of once per target.
         self_image: include each particle's own image field (``-K cot(pi y / h)``).
+        row_spacing_m: ``T`` [m]: each disc is a row of point charges ``q = lambda T`` along z
+            (point_rows); None: line charges.
+        layer: the OPC's dielectric layer (layered_strip.Layer); None: the bare conductor.
+        row_tol: the rows' screened term is left out beyond ``reach_u(row_tol) T``, which must
+            not exceed ``cutoff_m``.
 
     ``evaluate(pos, lam, out)`` fills ``out`` (vec2 ndarray, [V/m]) from ``pos`` (vec2
     ndarray, [m]) and ``lam`` (ndarray of line charges ``q / D``, [C/m]), all of the runtime's
@@ -240,6 +384,9 @@ class SpaceChargeField:
         y_min_m: float | None = None,
         symmetric: bool = True,
         self_image: bool = True,
+        row_spacing_m: float | None = None,
+        layer: ls.Layer | None = None,
+        row_tol: float = 1e-6,
     ) -> None:
         for name, v in (("gap_m", gap_m), ("period_m", period_m), ("cutoff_m", cutoff_m)):
             if not (math.isfinite(v) and v > 0.0):
@@ -266,6 +413,22 @@ class SpaceChargeField:
         self.x0_m = float(x0_m)
         self.y_min_m = 1e-6 * self.gap_m if y_min_m is None else float(y_min_m)
         self.symmetric = bool(symmetric)
+        self.layer = layer if layer is not None else ls.BARE
+        self.row_spacing_m = row_spacing_m
+        self.reach_m = 0.0 if row_spacing_m is None else row_reach_m(row_spacing_m, row_tol)
+        rows, lay = row_spacing_m is not None, not self.layer.conductor
+        if (rows or lay) and not self.symmetric:
+            raise ValueError("SpaceChargeField: rows and a layer need symmetric=True")
+        if self.reach_m > cutoff_m:
+            raise ValueError(
+                f"SpaceChargeField.cutoff_m={cutoff_m!r} is shorter than the rows' reach "
+                f"{self.reach_m!r} m (reach_u(row_tol) T): raise it"
+            )
+        self.ix = _STANDALONE[(rows, lay)]
+        blk = aux_block(
+            self.gap_m, self.period_m / n_bins, n_bins, self.n_sub, self.n_modes, row_spacing_m,
+            self.reach_m, self.layer,
+        )  # fmt: skip
         real = _real()
         nr, ni, nv = scratch_sizes(self.n, n_bins, self.n_modes)
         self.xr = ti.ndarray(real, nr)
@@ -280,10 +443,15 @@ class SpaceChargeField:
             "n": self.n, "nb": n_bins, "sub": self.n_sub, "modes": self.n_modes,
             "sym": int(self.symmetric), "or": 0, "oi": 0, "ov": 0,
         }  # fmt: skip
+        reals.update(blk.reals)
+        ints.update(blk.ints)
+        ints["aux"] = 0
         self.prm = ti.ndarray(real, len(REAL_PARAMS))
         self.prm.from_numpy(np.array([reals[k] for k in REAL_PARAMS], np_real))
         self.iprm = ti.ndarray(ti.i32, len(INT_PARAMS))
         self.iprm.from_numpy(np.array([ints[k] for k in INT_PARAMS], np.int32))
+        self.aux = ti.ndarray(real, blk.values.size)
+        self.aux.from_numpy(blk.values.astype(np_real))
 
     @property
     def far_distance_m(self) -> float:
@@ -303,7 +471,9 @@ class SpaceChargeField:
                     f"SpaceChargeField.evaluate: {name} holds {arr.shape[0]} particles, "
                     f"the field was built for n_particles={self.n}"
                 )
-        space_charge_kernel(pos, lam, out, self.xr, self.xi, self.xv, self.prm, self.iprm)
+        space_charge_kernel(
+            pos, lam, out, self.xr, self.xi, self.xv, self.prm, self.iprm, self.aux, self.ix
+        )
 
     def evaluate_numpy(self, xy: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Convenience for tests and benchmarks: numpy ``(n, 2)`` [m] and ``(n,)`` [C/m] in,

@@ -12,9 +12,13 @@ import taichi as ti
 
 from taichi_dem.strip_field import EPS0
 
-#: columns of the per-particle table, in bin order
-_E, _IE, _S, _C, _K, _KS = range(6)
-_N_COLS = 6
+#: columns of the per-particle table, in bin order (``_XI``: x in its bin, ``_Y``: the clamped
+#: y, ``_LAM``: the line charge; read by the rows' and the layer's terms)
+_E, _IE, _S, _C, _K, _KS, _XI, _Y, _LAM = range(9)
+_N_COLS = 9
+#: aux entries per far mode of the layered strip: k_m, 1 / (2 eps0 N_m), r_m = exp(-k_m w_b),
+#: r_m^s, 1 / (1 - r_m^n_b)
+_MODE_COLS = 5
 
 #: largest bins-per-cut-off ``n_sub`` (the near colours are unrolled at compile time)
 MAX_SUB = 4
@@ -109,6 +113,112 @@ def _lam(d: ti.template(), ix: ti.template(), i):
     return lam
 
 
+@ti.func
+def _aux(d: ti.template(), ix: ti.template(), k):
+    """``d.aux`` at ``k`` entries past this field's block (``i_aux``)."""
+    return d.aux[d.iprm[ti.static(ix.i_aux)] + k]
+
+
+@ti.func
+def _lagrange4(f):
+    """Weights of 4-point Lagrange interpolation at the fraction ``f`` between the second and
+    third of four equally spaced nodes."""
+    return ti.Vector(
+        [
+            -f * (f - 1.0) * (f - 2.0) / 6.0,
+            (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0,
+            -(f + 1.0) * f * (f - 2.0) / 2.0,
+            (f + 1.0) * f * (f - 1.0) / 6.0,
+        ]
+    )
+
+
+@ti.func
+def _phi(d: ti.template(), ix: ti.template(), u):
+    """The rows' screening function ``phi(u)`` (point_rows (R3)) from its cubic table."""
+    x = u * _rp(d, ix, "phi_inv_du")
+    i = ti.min(ti.cast(x, ti.i32), _ip(d, ix, "n_phi") - 1)
+    t = x - i
+    o = _ip(d, ix, "o_phi") + 4 * i
+    return _aux(d, ix, o) + t * (
+        _aux(d, ix, o + 1) + t * (_aux(d, ix, o + 2) + t * _aux(d, ix, o + 3))
+    )
+
+
+@ti.func
+def _row_pull(d: ti.template(), ix: ti.template(), dx, dy):
+    """``phi(rho / T) / (4 pi eps0 rho^3)`` [1/(F m^2)] for ``rho < reach``, else 0: times
+    ``q_j (dx, dy)`` the screened term (R3) of a row (or image row) at ``(dx, dy)``."""
+    r2 = dx * dx + dy * dy
+    f = 0.0 * r2
+    if r2 < _rp(d, ix, "reach2"):
+        r = ti.sqrt(r2)
+        f = _phi(d, ix, r * _rp(d, ix, "inv_row_t")) / (4.0 * ti.math.pi * EPS0 * r2 * r)
+    return f
+
+
+@ti.func
+def _tab2(d: ti.template(), ix: ti.template(), o, ny, u, v):
+    """Bicubic (4 x 4 Lagrange) value of a near table of the layer (layered_strip.NearTables)
+    at ``(|dx|, |Y|) = (u, v)``: ``(E_x, E_y)`` per unit line charge."""
+    inv = _rp(d, ix, "tab_inv")
+    gx = u * inv
+    i0 = ti.min(ti.cast(gx, ti.i32), _ip(d, ix, "nxt") - 4)
+    gy = v * inv
+    j0 = ti.min(ti.cast(gy, ti.i32), ny - 4)
+    wx = _lagrange4(gx - i0)
+    wy = _lagrange4(gy - j0)
+    acc = ti.Vector([0.0 * u, 0.0 * u])
+    for p in range(4):  # runtime loops: one copy of the code in each inlined caller
+        row = ti.Vector([0.0 * u, 0.0 * u])
+        for q in range(4):
+            k = o + ((i0 + p) * ny + (j0 + q)) * 2
+            row += wy[q] * ti.Vector([_aux(d, ix, k), _aux(d, ix, k + 1)])
+        acc += wx[p] * row
+    return acc
+
+
+@ti.func
+def _layer_pair(d: ti.template(), ix: ti.template(), dx, yi, yj):
+    """The layer's correction of a near pair per unit line charge (layered_strip): the free
+    OPC-side images ``w_m`` at ``-y_j - 2 m d`` plus the tables of the rest; returns the field
+    at ``i`` from ``j`` and at ``j`` from ``i`` (x flips, the ``Y+`` part of y stays, the
+    ``Y-`` part flips)."""
+    yp = yi + yj
+    ym = yi - yj
+    fi = ti.Vector([0.0 * dx, 0.0 * dx])
+    fj = ti.Vector([0.0 * dx, 0.0 * dx])
+    for m in range(_ip(d, ix, "n_fimg")):
+        yy = yp + 2.0 * m * _rp(d, ix, "layer_d")
+        g = _aux(d, ix, _ip(d, ix, "o_fimg") + m) / (2.0 * ti.math.pi * EPS0 * (dx * dx + yy * yy))
+        fi += g * ti.Vector([dx, yy])
+        fj += g * ti.Vector([-dx, yy])
+    ax = ti.abs(dx)
+    sx = 1.0 if dx >= 0.0 else -1.0
+    sy = 1.0 if ym >= 0.0 else -1.0
+    ta = _tab2(d, ix, _ip(d, ix, "o_taba"), _ip(d, ix, "nya"), ax, yp)
+    tb = _tab2(d, ix, _ip(d, ix, "o_tabb"), _ip(d, ix, "nyb"), ax, ti.abs(ym))
+    fi += ti.Vector([sx * (ta[0] + tb[0]), ta[1] + sy * tb[1]])
+    fj += ti.Vector([-sx * (ta[0] + tb[0]), ta[1] - sy * tb[1]])
+    return fi, fj
+
+
+@ti.func
+def _ytab(d: ti.template(), ix: ti.template(), y):
+    """Grid row and 4-point weights of the layered modes' y table at height ``y``."""
+    g = y * _rp(d, ix, "ytab_inv")
+    g0 = ti.min(ti.cast(g, ti.i32), _ip(d, ix, "nyt") - 4)
+    return g0, _lagrange4(g - g0)
+
+
+@ti.func
+def _xtab(d: ti.template(), ix: ti.template(), x):
+    """Grid row and 4-point weights of the layered modes' x table (exp(-k_m x), x in a bin)."""
+    g = ti.max(x, 0.0) * _rp(d, ix, "xtab_inv")
+    g0 = ti.min(ti.cast(g, ti.i32), _ip(d, ix, "nxtab") - 4)
+    return g0, _lagrange4(g - g0)
+
+
 # --------------------------------------------------------------------------------------------
 # stages: @ti.func with top-level loops (inlined into the caller's kernel, where each loop is
 # a parallel task unless marked serial)
@@ -149,8 +259,10 @@ def sc_bin(d: ti.template(), ix: ti.template()):
 @ti.func
 def sc_tabulate(d: ti.template(), ix: ti.template()):
     """Per particle in bin order, the inputs of (N1) and (F1): ``exp(+-a xi)`` (``xi`` the
-    position in its bin), ``sin/cos(a y)``, ``K = lambda / (4 eps0 h)``, ``K sin(2 a y)``;
-    zeroes the near-field accumulator."""
+    position in its bin), ``sin/cos(a y)``, ``K = lambda / (4 eps0 h)``, ``K sin(2 a y)``,
+    and ``xi``, ``y``, ``lambda`` themselves; zeroes the two near-field accumulators (the
+    first for (N1), whose x part is multiplied by ``sin(2 a y)`` later, the second for the
+    rows' and the layer's terms)."""
     for k in range(_ip(d, ix, "n") * _go(d, ix)):
         ot, _ol, _or, _oa = _real_offsets(d, ix)
         _ob, _oc, _os, oo = _int_offsets(d, ix)
@@ -175,17 +287,65 @@ def sc_tabulate(d: ti.template(), ix: ti.template()):
         d.xr[row + _C] = c
         d.xr[row + _K] = kk
         d.xr[row + _KS] = 2.0 * kk * s * c
+        d.xr[row + _XI] = xi
+        d.xr[row + _Y] = y
+        d.xr[row + _LAM] = _lam(d, ix, i)
         d.xv[_ip(d, ix, "ov") + k] = ti.Vector([0.0, 0.0])
+        d.xv[_ip(d, ix, "ov") + _ip(d, ix, "n") + k] = ti.Vector([0.0, 0.0])
 
 
 @ti.func
 def sc_far_sums(d: ti.template(), ix: ti.template()):
-    """(F1) per bin and mode, ``left[b, n] = sum_j K_j sin(k_n y_j) exp(-k_n (w_b - xi_j))``
-    (to the bin's right edge), ``right[b, n]`` with ``exp(-k_n xi_j)`` (left edge); one thread
-    per bin, no atomics; odd and even modes as two interleaved angle-addition recurrences.
-    Then the ring scans, in place: ``left[b]`` becomes the sum over all sources and copies
-    left of the right edge of bin ``b``, ``L_b = r_n L_{b-1} + B_b``, ``r_n = exp(-k_n w_b)``,
-    closed over the period by ``1 / (1 - r_n^{n_b})``; ``right[b]`` likewise to the right."""
+    """The far sums per bin and mode, (F1) of the bare strip or (L4) of the dielectric OPC
+    (``ix.layer``), then the ring scans (``_far_scans``)."""
+    if ti.static(ix.layer):
+        _far_sums_layered(d, ix)
+    else:
+        _far_sums_harmonic(d, ix)
+    _far_scans(d, ix)
+
+
+@ti.func
+def _far_sums_layered(d: ti.template(), ix: ti.template()):
+    """(L4) per bin and mode for the dielectric OPC: ``left[b, n] = sum_j lambda_j
+    psi_n(y_j) exp(-k_n (w_b - xi_j))``, ``right[b, n]`` with ``exp(-k_n xi_j)``; ``psi_n``
+    and the exponentials by 4-point interpolation in the modes' tables (one thread per bin)."""
+    for b in range(_ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1) * _go(d, ix)):
+        ot, ol, orr, _oa = _real_offsets(d, ix)
+        _ob, _oc, os, _oo = _int_offsets(d, ix)
+        n_modes = _ip(d, ix, "modes")
+        m = _modes_alloc(d, ix)
+        oy = _ip(d, ix, "o_ytab")
+        ox = _ip(d, ix, "o_xtab")
+        lb = ol + b * m
+        rb = orr + b * m
+        for n in range(n_modes):
+            d.xr[lb + n] = 0.0
+            d.xr[rb + n] = 0.0
+        for j in range(d.xi[os + b], d.xi[os + b + 1]):
+            row = ot + _N_COLS * j
+            xi, lam = d.xr[row + _XI], d.xr[row + _LAM]
+            gy, wy = _ytab(d, ix, d.xr[row + _Y])
+            gl, wl = _xtab(d, ix, _rp(d, ix, "width") - xi)
+            gr, wr = _xtab(d, ix, xi)
+            for n in range(n_modes):
+                psi = 0.0 * xi
+                el = 0.0 * xi
+                er = 0.0 * xi
+                for q in ti.static(range(4)):
+                    psi += wy[q] * _aux(d, ix, oy + ((gy + q) * n_modes + n) * 2)
+                    el += wl[q] * _aux(d, ix, ox + (gl + q) * n_modes + n)
+                    er += wr[q] * _aux(d, ix, ox + (gr + q) * n_modes + n)
+                d.xr[lb + n] = d.xr[lb + n] + lam * psi * el
+                d.xr[rb + n] = d.xr[rb + n] + lam * psi * er
+
+
+@ti.func
+def _far_sums_harmonic(d: ti.template(), ix: ti.template()):
+    """(F1) per bin and mode for the bare conductor, ``left[b, n] = sum_j K_j sin(k_n y_j)
+    exp(-k_n (w_b - xi_j))`` (to the bin's right edge), ``right[b, n]`` with
+    ``exp(-k_n xi_j)`` (left edge); one thread per bin, no atomics; odd and even modes as two
+    interleaved angle-addition recurrences."""
     for b in range(_ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1) * _go(d, ix)):
         ot, ol, orr, _oa = _real_offsets(d, ix)
         _ob, _oc, os, _oo = _int_offsets(d, ix)
@@ -226,10 +386,20 @@ def sc_far_sums(d: ti.template(), ix: ti.template()):
             if n_modes % 2 == 1:
                 d.xr[lb + n_modes - 1] = d.xr[lb + n_modes - 1] + sa * ela
                 d.xr[rb + n_modes - 1] = d.xr[rb + n_modes - 1] + sa * era
+
+
+@ti.func
+def _far_scans(d: ti.template(), ix: ti.template()):
+    """The ring scans of the far sums, in place: ``left[b]`` becomes the sum over all sources
+    and copies left of the right edge of bin ``b``, ``L_b = r_n L_{b-1} + B_b``,
+    ``r_n = exp(-k_n w_b)``, closed over the period by ``1 / (1 - r_n^{n_b})``; ``right[b]``
+    likewise to the right."""
     for n in range(_ip(d, ix, "modes") * _go(d, ix)):
         _ot, _ol, _or, oa = _real_offsets(d, ix)
         m = _modes_alloc(d, ix)
         r = ti.exp(-ti.math.pi * (n + 1) * _rp(d, ix, "width") / _rp(d, ix, "gap"))
+        if ti.static(ix.layer):
+            r = _aux(d, ix, _ip(d, ix, "o_modes") + _MODE_COLS * n + 2)
         d.xr[oa + n] = r
         d.xr[oa + m + n] = 1.0 / (1.0 - r ** _ip(d, ix, "nb"))
     ti.loop_config(serialize=True)
@@ -271,18 +441,22 @@ def _near_half_shell(d: ti.template(), ix: ti.template(), b):
     ot, _ol, _or, _oa = _real_offsets(d, ix)
     _ob, _oc, os, _oo = _int_offsets(d, ix)
     oacc = _ip(d, ix, "ov")
+    oacc2 = oacc + _ip(d, ix, "n")
     n_sub = _ip(d, ix, "sub")
     n_bins = _ip(d, ix, "nb")
+    width = _rp(d, ix, "width")
     a = ti.math.pi / (2.0 * _rp(d, ix, "gap"))
-    e_step = ti.exp(-a * _rp(d, ix, "width"))
+    e_step = ti.exp(-a * width)
     for i in range(d.xi[os + b], d.xi[os + b + 1]):
         ri = ot + _N_COLS * i
         ei, iei = d.xr[ri + _E], d.xr[ri + _IE]
         si, ci = d.xr[ri + _S], d.xr[ri + _C]
         ksi = d.xr[ri + _KS]
+        xi_i, yi, lam_i = d.xr[ri + _XI], d.xr[ri + _Y], d.xr[ri + _LAM]
         cti = ci * ci - si * si
         ax = 0.0
         ay = 0.0
+        acc2 = ti.Vector([0.0 * ax, 0.0 * ax])
         t = 1.0  # exp(-a d w_b): source bin b + d lies d bins to the right
         for dd in range(n_sub + 1):
             bb = (b + dd) % n_bins
@@ -309,8 +483,38 @@ def _near_half_shell(d: ti.template(), ix: ti.template(), b):
                 d.xv[oacc + j] = d.xv[oacc + j] - ti.Vector(
                     [sh * ch * ksi_inv, (sd * sm + sh2 * (cj * cj - sj * sj)) * ksi_inv]
                 )
+                if ti.static(ix.rows or ix.layer):
+                    dx = xi_i - d.xr[rj + _XI] - dd * width
+                    yj, lam_j = d.xr[rj + _Y], d.xr[rj + _LAM]
+                    fi = ti.Vector([0.0 * dx, 0.0 * dx])
+                    fj = ti.Vector([0.0 * dx, 0.0 * dx])
+                    if ti.static(ix.layer):
+                        li, lj = _layer_pair(d, ix, dx, yi, yj)
+                        fi += lam_j * li
+                        fj += lam_i * lj
+                    if ti.static(ix.rows):
+                        fi += _row_pair(d, ix, dx, yi, yj) * lam_j * _rp(d, ix, "row_t")
+                        fj += _row_pair(d, ix, -dx, yj, yi) * lam_i * _rp(d, ix, "row_t")
+                    acc2 += fi
+                    d.xv[oacc2 + j] = d.xv[oacc2 + j] + fj
             t *= e_step
         d.xv[oacc + i] = d.xv[oacc + i] + ti.Vector([ax, ay])
+        if ti.static(ix.rows or ix.layer):
+            d.xv[oacc2 + i] = d.xv[oacc2 + i] + acc2
+
+
+@ti.func
+def _row_pair(d: ti.template(), ix: ti.template(), dx, yi, yj):
+    """The screened term (R3) at ``i`` of the row ``j`` and of its image rows (the images
+    ``sigma y_j + offset`` with their weights, from aux), per unit charge ``q_j`` [V/m per
+    C]."""
+    f = ti.Vector([0.0 * dx, 0.0 * dx])
+    if dx * dx < _rp(d, ix, "reach2"):  # most near pairs are farther apart than the reach
+        o = _ip(d, ix, "o_rimg")
+        for m in range(_ip(d, ix, "n_rimg")):
+            dy = yi - (_aux(d, ix, o + 3 * m) * yj + _aux(d, ix, o + 3 * m + 1))
+            f += _aux(d, ix, o + 3 * m + 2) * _row_pull(d, ix, dx, dy) * ti.Vector([dx, dy])
+    return f
 
 
 @ti.func
@@ -393,45 +597,118 @@ def sc_field(d: ti.template(), ix: ti.template()):
             t *= e_step
         ex = st * ax
         ey = ay - _rp(d, ix, "self") * d.xr[rk + _K] * ct / st
-        if n_modes > 0:
-            el1 = iei * iei * e2s  # exp(-k_1 (xi + s w_b)): right edge of bin b - s - 1
-            er1 = ei * ei * e2s * e2w  # exp(-k_1 ((s + 1) w_b - xi)): left edge of b + s + 1
-            bl = ol + ((b - n_sub - 1 + 2 * n_bins) % n_bins) * m
-            br = orr + ((b + n_sub + 1) % n_bins) * m
-            s2 = 2.0 * st * ct  # sin(2 k_1 y): odd and even modes as two recurrences
-            c2 = ct * ct - st * st
-            el2 = el1 * el1
-            er2 = er1 * er1
-            sa, ca, ela, era = st, ct, el1, er1
-            sb, cb, elb, erb = s2, c2, el2, er2
-            fxa = 0.0
-            fya = 0.0
-            fxb = 0.0
-            fyb = 0.0
-            for h2 in range(n_modes // 2):
-                n = 2 * h2
-                sla = d.xr[bl + n] * ela
-                sra = d.xr[br + n] * era
-                slb = d.xr[bl + n + 1] * elb
-                srb = d.xr[br + n + 1] * erb
-                fxa += sa * (sla - sra)
-                fya += ca * (sla + sra)
-                fxb += sb * (slb - srb)
-                fyb += cb * (slb + srb)
-                sa, ca = sa * c2 + ca * s2, ca * c2 - sa * s2
-                sb, cb = sb * c2 + cb * s2, cb * c2 - sb * s2
-                ela *= el2
-                era *= er2
-                elb *= el2
-                erb *= er2
-            if n_modes % 2 == 1:
-                sla = d.xr[bl + n_modes - 1] * ela
-                sra = d.xr[br + n_modes - 1] * era
-                fxa += sa * (sla - sra)
-                fya += ca * (sla + sra)
-            ex += 4.0 * (fxa + fxb)
-            ey -= 4.0 * (fya + fyb)
+        if ti.static(ix.rows or ix.layer):
+            acc2 = d.xv[oacc + _ip(d, ix, "n") + k]
+            ex += acc2[0]
+            ey += acc2[1] + _rp(d, ix, "self") * _self_extra(d, ix, rk)
+        if ti.static(ix.layer):
+            if n_modes > 0:
+                fl = _far_layered(d, ix, rk, b)
+                ex += fl[0]
+                ey += fl[1]
+        else:
+            if n_modes > 0:
+                el1 = iei * iei * e2s  # exp(-k_1 (xi + s w_b)): right edge of bin b - s - 1
+                er1 = ei * ei * e2s * e2w  # exp(-k_1 ((s + 1) w_b - xi)): left edge of b + s + 1
+                bl = ol + ((b - n_sub - 1 + 2 * n_bins) % n_bins) * m
+                br = orr + ((b + n_sub + 1) % n_bins) * m
+                s2 = 2.0 * st * ct  # sin(2 k_1 y): odd and even modes as two recurrences
+                c2 = ct * ct - st * st
+                el2 = el1 * el1
+                er2 = er1 * er1
+                sa, ca, ela, era = st, ct, el1, er1
+                sb, cb, elb, erb = s2, c2, el2, er2
+                fxa = 0.0
+                fya = 0.0
+                fxb = 0.0
+                fyb = 0.0
+                for h2 in range(n_modes // 2):
+                    n = 2 * h2
+                    sla = d.xr[bl + n] * ela
+                    sra = d.xr[br + n] * era
+                    slb = d.xr[bl + n + 1] * elb
+                    srb = d.xr[br + n + 1] * erb
+                    fxa += sa * (sla - sra)
+                    fya += ca * (sla + sra)
+                    fxb += sb * (slb - srb)
+                    fyb += cb * (slb + srb)
+                    sa, ca = sa * c2 + ca * s2, ca * c2 - sa * s2
+                    sb, cb = sb * c2 + cb * s2, cb * c2 - sb * s2
+                    ela *= el2
+                    era *= er2
+                    elb *= el2
+                    erb *= er2
+                if n_modes % 2 == 1:
+                    sla = d.xr[bl + n_modes - 1] * ela
+                    sra = d.xr[br + n_modes - 1] * era
+                    fxa += sa * (sla - sra)
+                    fya += ca * (sla + sra)
+                ex += 4.0 * (fxa + fxb)
+                ey -= 4.0 * (fya + fyb)
         d.fcache[d.xi[oo + k]] = ti.Vector([ex, ey])
+
+
+@ti.func
+def _self_extra(d: ti.template(), ix: ti.template(), rk):
+    """``E_y`` of a particle's own images beyond the line's cot term: the layer's (free
+    images at ``2 y + 2 m d`` and the table of the rest at ``dx = 0``, ``Y+ = 2 y``) and the
+    rows' screened term of its image rows."""
+    y, lam = d.xr[rk + _Y], d.xr[rk + _LAM]
+    ey = 0.0 * y
+    if ti.static(ix.layer):
+        for m in range(_ip(d, ix, "n_fimg")):
+            yy = 2.0 * y + 2.0 * m * _rp(d, ix, "layer_d")
+            ey += lam * _aux(d, ix, _ip(d, ix, "o_fimg") + m) / (2.0 * ti.math.pi * EPS0 * yy)
+        ta = _tab2(d, ix, _ip(d, ix, "o_taba"), _ip(d, ix, "nya"), 0.0 * y, 2.0 * y)
+        ey += lam * ta[1]
+    if ti.static(ix.rows):
+        o = _ip(d, ix, "o_rimg")
+        q = lam * _rp(d, ix, "row_t")
+        for m in range(1, _ip(d, ix, "n_rimg")):
+            dy = y - (_aux(d, ix, o + 3 * m) * y + _aux(d, ix, o + 3 * m + 1))
+            ey += _aux(d, ix, o + 3 * m + 2) * q * _row_pull(d, ix, 0.0 * y, dy) * dy
+    return ey
+
+
+@ti.func
+def _far_layered(d: ti.template(), ix: ti.template(), rk, b):
+    """(L4) at a target from the far sums: ``E_x = sum_n w_n psi_n(y) (L_n e^{-k_n (xi + s
+    w_b)} - R_n e^{-k_n ((s + 1) w_b - xi)})``, ``E_y`` likewise with ``chi_n(y)`` and a plus
+    sign, ``w_n = 1 / (2 eps0 N_n)``; ``L`` of bin ``b - s - 1``, ``R`` of bin ``b + s + 1``."""
+    _ot, ol, orr, _oa = _real_offsets(d, ix)
+    m = _modes_alloc(d, ix)
+    n_bins = _ip(d, ix, "nb")
+    n_sub = _ip(d, ix, "sub")
+    n_modes = _ip(d, ix, "modes")
+    om = _ip(d, ix, "o_modes")
+    oy = _ip(d, ix, "o_ytab")
+    ox = _ip(d, ix, "o_xtab")
+    xi = d.xr[rk + _XI]
+    bl = ol + ((b - n_sub - 1 + 2 * n_bins) % n_bins) * m
+    br = orr + ((b + n_sub + 1) % n_bins) * m
+    gy, wy = _ytab(d, ix, d.xr[rk + _Y])
+    gl, wl = _xtab(d, ix, xi)
+    gr, wr = _xtab(d, ix, _rp(d, ix, "width") - xi)
+    fx = 0.0 * xi
+    fy = 0.0 * xi
+    for n in range(n_modes):
+        psi = 0.0 * xi
+        chi = 0.0 * xi
+        el = 0.0 * xi
+        er = 0.0 * xi
+        for q in ti.static(range(4)):
+            k2 = oy + ((gy + q) * n_modes + n) * 2
+            psi += wy[q] * _aux(d, ix, k2)
+            chi += wy[q] * _aux(d, ix, k2 + 1)
+            el += wl[q] * _aux(d, ix, ox + (gl + q) * n_modes + n)
+            er += wr[q] * _aux(d, ix, ox + (gr + q) * n_modes + n)
+        w = _aux(d, ix, om + _MODE_COLS * n + 1)
+        rs = _aux(d, ix, om + _MODE_COLS * n + 3)
+        sl = d.xr[bl + n] * el * rs
+        sr = d.xr[br + n] * er * rs
+        fx += w * psi * (sl - sr)
+        fy += w * chi * (sl + sr)
+    return ti.Vector([fx, fy])
 
 
 @ti.func

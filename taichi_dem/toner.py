@@ -3,10 +3,11 @@
 A toner is *on the OPC* when it touches the OPC wall (the wall named 'opc', else the lowest
 horizontal wall) or touches, through a chain of contacts, a toner that does; likewise *on the
 roll* (wall 'roll', else the highest). Toner on the OPC with its centre inside an image area
-(|x| < b, periodic with 2 L; Eq. 32) is *developed*; outside it is *fog*. Toner on the roll and
-not on the OPC is *on the roll*; the rest is *in flight*. A toner whose centre lies behind a
-half-plane wall is *lost* (it went through it). :func:`fates` is the one definition; the
-summary, the fate table and the validation cases all use it.
+(|x| < b, periodic with 2 L, Eq. 32; or an area of the latent image) is *developed*; outside
+it is *fog*. Toner on the roll and not on the OPC is *on the roll*; the rest is *in flight*.
+A toner whose centre lies behind a half-plane wall is *lost* (it went through it).
+:func:`fates` is the one definition; the summary, the fate table and the validation cases all
+use it.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .latent_image import profile_of
 from .walls import HALFPLANE
 
 FATES = ("developed", "fog", "in_flight", "on_roll", "lost")
@@ -98,8 +100,7 @@ def fates(sim: Any) -> Fates:
 
     on_opc, on_roll = group(k_opc), group(k_roll)
     lost = sim.walls.behind(np.stack([x, y], 1)) if sim.walls.n else np.zeros(n, bool)
-    two_l = 2.0 * es.half_period
-    inside = np.abs(x - two_l * np.round(x / two_l)) < es.image_half_width
+    inside = profile_of(es).image_mask(x)
     fate = np.full(n, "in_flight", dtype="<U9")
     fate[on_roll & ~on_opc] = "on_roll"
     fate[on_opc & inside] = "developed"
@@ -121,6 +122,21 @@ def fates(sim: Any) -> Fates:
         t_land,
         x_land,
     )
+
+
+def resolve_depth(scene: Any, particles: Any) -> None:
+    """Set ``forces.space_charge.depth`` from ``supply_mass_per_area`` (when given): each disc
+    stands for a row of toner spaced T along z, so the supply (all toner of the scene) has the
+    mass per area ``sum m / (P T)`` over the box width P, and ``T = sum m / (P M_A)``.
+    Called by the Simulation once the particles exist (the engine's parameters need T)."""
+    sc = scene.forces.space_charge
+    if sc is None or sc.supply_mass_per_area is None:
+        return
+    names = list(scene.materials)
+    rho = np.array([scene.materials[n].density for n in names])[particles.material]
+    mass = float(np.sum(4.0 / 3.0 * math.pi * particles.radius**3 * rho))
+    width = float(scene.domain.xmax - scene.domain.xmin)
+    sc.depth = mass / (width * float(sc.supply_mass_per_area))
 
 
 #: packing fraction of a hexagonal layer of discs (2D): the layer density of the limit line
@@ -146,14 +162,17 @@ class Areas:
 
 def areas(sim: Any) -> Areas:
     """The image-area and non-image lengths of the box (periodic: its width; else the drawing
-    box) with the image pattern of period 2 L and half width b (Eq. 32)."""
+    box) with the OPC's image pattern of period 2 L (Eq. 32's |x| < b, or the latent image's
+    areas)."""
     es = sim.scene.forces.electrostatic
     xlo, xhi = sim.box[0], sim.box[1]
     width = xhi - xlo
     periods = width / (2.0 * es.half_period)
-    image = min(2.0 * es.image_half_width * periods, width)
+    per = sum(b - a for a, b in profile_of(es).areas_m)
+    image = min(per * periods, width)
     sc = sim.scene.forces.space_charge
-    return Areas(image, width - image, None if sc is None else float(sc.depth))
+    depth = None if sc is None or sc.depth is None else float(sc.depth)
+    return Areas(image, width - image, depth)
 
 
 def limit_mass_per_area(sim: Any, dv: float) -> float | None:
@@ -173,6 +192,26 @@ def limit_mass_per_area(sim: Any, dv: float) -> float | None:
     return math.sqrt(2.0 * EPS0 * dv * rho_layer / float(q.sum() / m.sum()))
 
 
+def areal_densities(sim: Any) -> dict[str, Any]:
+    """The areal densities the 2D slice stands for (each disc a row of toner spaced T along
+    z): the depth T, the supply (all toner, the scene's start) as mass and toner per area, and
+    the toner per mm^2 of a close-packed monolayer of the mean diameter for comparison. Empty
+    without a depth."""
+    a = areas(sim)
+    if a.depth_m is None:
+        return {}
+    width = float(sim.box[1] - sim.box[0])
+    m = float(sim.model.mass.sum())
+    d_mean = 2.0 * float(np.mean(sim.particles.radius))
+    return {
+        "depth_m": a.depth_m,
+        "charges": sim.scene.forces.space_charge.charges,
+        "supply_kg_m2": m / (width * a.depth_m),
+        "supply_toner_per_mm2": sim.n / (width * a.depth_m) * 1e-6,
+        "monolayer_toner_per_mm2": 2.0 / (math.sqrt(3.0) * d_mean**2) * 1e-6,
+    }
+
+
 def development_summary(sim: Any, f: Fates | None = None) -> dict[str, Any]:
     """Counts and masses (kg) of each fate, first landings on the OPC."""
     f = f if f is not None else fates(sim)
@@ -186,6 +225,7 @@ def development_summary(sim: Any, f: Fates | None = None) -> dict[str, Any]:
     if a.depth_m is not None:
         out["image_area"]["mass_per_area_kg_m2"] = a.per_area(f.mass_of("developed"), True)
         out["fog"]["mass_per_area_kg_m2"] = a.per_area(f.mass_of("fog"), False)
+        out["areal_densities"] = areal_densities(sim)
     landed = f.landing_time >= 0
     out["first_landing"] = [
         {

@@ -6,6 +6,7 @@ works headless and does not disturb an interactive session.
 
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -13,7 +14,33 @@ from matplotlib.figure import Figure
 
 from taichi_dem.electrostatics import FieldParams, Waveform, field, potential, roll_voltage
 
-__all__ = ["plot_potential", "plot_waveform"]
+__all__ = ["plot_potential", "plot_waveform", "profile_potential"]
+
+
+def profile_potential(
+    prof: Any, x: np.ndarray, y: np.ndarray, v_dev: float, h: float, gain: float = 1.0,
+    n_terms: int = 600,
+) -> np.ndarray:  # fmt: skip
+    """Potential [V] of a latent image (its Fourier series, ``n_terms``, for the plots) with
+    the roll at ``v_dev``: ``sum (a_n cos + b_n sin) sinh(alpha_n (h - y)) / sinh(alpha_n h)
+    + a_0 (1 - y / h)`` plus the roll's ``v_dev (y + s) / (h + s)`` (``s = d / kappa``,
+    ``gain = h / (h + s)``)."""
+    from .latent_image import fourier_coefficients
+
+    alpha, a_n, b_n = fourier_coefficients(prof, n_terms)
+    out = prof.mean_V * (1.0 - y / h)
+    s = h / gain - h
+    out = out + v_dev * (y + s) / (h + s)
+    with np.errstate(under="ignore"):
+        for k in range(0, n_terms, 100):
+            al = alpha[k : k + 100]
+            shape = np.exp(-al * y[..., None]) * (-np.expm1(-2.0 * al * (h - y[..., None])))
+            shape = shape / (-np.expm1(-2.0 * al * h))
+            out = out + np.sum(
+                (a_n[k : k + 100] * np.cos(al * x[..., None]) + b_n[k : k + 100]
+                 * np.sin(al * x[..., None])) * shape, axis=-1)  # fmt: skip
+    return out
+
 
 _UM = 1e6  # metres -> micrometres
 _US = 1e6  # seconds -> microseconds
@@ -53,7 +80,12 @@ def plot_potential(
     x = np.linspace(-L, L, nx)
     y = np.linspace(0.0, h, ny)
     X, Y = np.meshgrid(x, y)
-    phi = potential(X, Y, v_dev, p)
+    areas = [(-b, b)]
+    if p.profile is None:
+        phi = potential(X, Y, v_dev, p)
+    else:
+        phi = profile_potential(p.profile, X, Y, v_dev, h, p.gain)
+        areas = list(p.profile.areas_m)
 
     fig = Figure(figsize=(7.0, 4.2))
     FigureCanvasAgg(fig)
@@ -64,13 +96,19 @@ def plot_potential(
     cbar = fig.colorbar(cs, ax=ax)
     cbar.set_label(r"potential $\phi$ [V]")
     if show_field_lines:
-        ex, ey = field(X, Y, v_dev, p)
+        if p.profile is None:
+            ex, ey = field(X, Y, v_dev, p)
+        else:
+            from .latent_image import closed_form_field
+
+            ex, ey = closed_form_field(p.profile, X, np.maximum(Y, 1e-3 * h), h, v_dev, p.gain)
         ax.streamplot(
             x * _UM, y * _UM, ex, ey, color="w", density=0.8, linewidth=0.5, arrowsize=0.6
         )
-    ax.plot([-b * _UM, b * _UM], [0.0, 0.0], color="m", lw=6, solid_capstyle="butt")
-    for xe in (-b, b):
-        ax.axvline(xe * _UM, color="m", ls="--", lw=0.8)
+    for a, e in areas:
+        ax.plot([a * _UM, e * _UM], [0.0, 0.0], color="m", lw=6, solid_capstyle="butt")
+        for xe in (a, e):
+            ax.axvline(xe * _UM, color="m", ls="--", lw=0.8)
     ax.text(
         0.0,
         0.04 * h * _UM,
@@ -85,9 +123,10 @@ def plot_potential(
     ax.set_ylim(0.0, h * _UM)
     ax.set_xlabel(r"x [$\mu$m]  (OPC at y = 0)")
     ax.set_ylabel(r"y [$\mu$m]  (development roll at y = h)")
+    what = f"b={b * _UM:g} $\\mu$m, N={p.n_terms}" if p.profile is None else "latent image"
     ax.set_title(
         rf"$\phi(x,y)$, $V_{{dev}}$={v_dev:g} V, $V_{{ch}}$={p.v_charge_V:g} V, "
-        rf"h={h * _UM:g} $\mu$m, b={b * _UM:g} $\mu$m, L={L * _UM:g} $\mu$m, N={p.n_terms}",
+        rf"h={h * _UM:g} $\mu$m, L={L * _UM:g} $\mu$m, " + what,
         fontsize=9,
     )
     out = Path(path)

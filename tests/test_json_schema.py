@@ -104,7 +104,7 @@ BAD = [
     (SPACE, ["forces.space_charge.n_sub=5"], "forces.space_charge.n_sub"),
     (SPACE, ["forces.space_charge.refresh_every=0"], "forces.space_charge.refresh_every"),
     (SPACE, ["forces.space_charge.tolerance=1"], "forces.space_charge.tolerance"),
-    (SPACE, ["forces.space_charge.depth=null"], "forces.space_charge.depth"),
+    (SPACE, ["forces.space_charge.depth=-1.0"], "forces.space_charge.depth"),
 ]
 
 

@@ -32,7 +32,8 @@ def quiet_gap(
 ) -> list[str]:
     """Overrides of the toner scene: the given particles (Q/M 0.02 C/kg), no applied field
     (V_ch = 0, both roll levels 0 V), a periodic box [centre - width/2, centre + width/2),
-    space charge and drag on (no drag force at rest)."""
+    space charge (line charges, the rows' far-field limit: the model these tests check) and
+    drag on (no drag force at rest)."""
     half = width / 2
     return [
         f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
@@ -44,7 +45,7 @@ def quiet_gap(
         "simulation.seed=null",
         f"domain.xmin={centre - half}",
         f"domain.xmax={centre + half}",
-        f"forces.space_charge={{depth: {DEPTH}}}",
+        f"forces.space_charge={{depth: {DEPTH}, charges: lines}}",
         DRAG,
         *extra,
     ]
@@ -147,7 +148,7 @@ def rows(count: int = 60) -> str:
 def _kept(k: int, mode: str = "fused") -> Simulation:
     """The 90-toner rows scene with the field evaluated every k steps."""
     over = [rows(), "forces.electrostatic.periods=null", "simulation.steps=400",
-            f"forces.space_charge={{depth: {DEPTH}, refresh_every: {k}}}", DRAG,
+            f"forces.space_charge={{depth: {DEPTH}, refresh_every: {k}, charges: lines}}", DRAG,
             f"simulation.mode={mode}"]  # fmt: skip
     return Simulation(TONER, overrides=over)
 

@@ -26,7 +26,7 @@ H, DEPTH, R, DV = 200e-6, 8e-6, 4e-6, 1200.0
 Q = float(sf.toner_charge_C(R, 1100.0, 0.02))  # 5.9 fC
 
 
-SPACE_CHARGE = f"{{depth: {DEPTH}}}"
+SPACE_CHARGE = f"{{depth: {DEPTH}, charges: lines}}"
 
 
 def uniform_bias(
@@ -223,7 +223,8 @@ def _feed(image_force: bool, offered: int) -> tuple[float, float, int, Simulatio
     width = FEED_BOX
     golden = (math.sqrt(5.0) - 1.0) / 2.0
     layer = np.zeros((0, 5))  # x, y, vx, vy, omega of the developed toner
-    sc = f"{{depth: {DEPTH}, cutoff: 1.5e-5, image_force: {str(image_force).lower()}}}"
+    sc = (f"{{depth: {DEPTH}, cutoff: 1.5e-5, charges: lines, "
+          f"image_force: {str(image_force).lower()}}}")  # fmt: skip
     limit = sf.EPS0 * DV
     before, charge, k = 0.0, np.zeros(0), 0
     while k < offered:

@@ -7,6 +7,122 @@ from typing import Literal
 
 from .schema import Range, _fraction, _meta, _non_negative, _positive
 
+_permittivity = Range(lo=1, text="must be >= 1 (relative permittivity)")
+
+
+@dataclass
+class PhotoconductorConfig:
+    """The OPC as a dielectric layer over a grounded substrate (beyond the paper, whose OPC
+    surface is a conductor at y = 0): the layer fills -thickness < y < 0. The latent image's
+    potential is then the surface potential with the roll grounded and no toner; the roll
+    voltage and the toner's own charge see the layer (docs/physics/space_charge.md)."""
+
+    thickness: float = field(
+        metadata=_meta("d: thickness of the photoconducting layer (about 20 um)", "m", _positive)
+    )
+    relative_permittivity: float = field(
+        default=3.0,
+        metadata=_meta("kappa: its relative permittivity (about 3)", "", _permittivity),
+    )
+
+
+_dpi = Range(lo=0, lo_open=True, text="must be > 0 (dots per inch)")
+_coverage = Range(lo=0, hi=1, lo_open=True, hi_open=True, text="must be in (0, 1)")
+_pixels = Range(lo=1, text="must be a whole number of pixels >= 1")
+
+
+@dataclass
+class LatentImageConfig:
+    """The OPC's surface potential along x over one period 2 L (forces.electrostatic.
+    half_period), beyond the paper's one image area: image areas at v_image on the
+    background forces.electrostatic.v_charge, or a table of potentials. Its field is exact
+    (the strip's closed form summed over the profile's edges) with method: closed_form, or
+    its Fourier series of n_terms terms (recurrence, direct), whose truncation error at the
+    smallest toner radius the summary reports (docs/physics/development.md)."""
+
+    kind: Literal["areas", "lines", "halftone", "table"] = field(
+        metadata=_meta(
+            "'areas': the given image areas; 'lines': lines of lines_px pixels (and a solid "
+            "area of solid_width), each centred in an equal share of the period; 'halftone': a "
+            "line screen of screen_lpi with coverage; 'table': potentials v at positions x, "
+            "linear in between and periodic"
+        )
+    )
+    areas: list[list[float]] | None = field(
+        default=None,
+        metadata=_meta(
+            "image areas [start, end] within [-L, L) (kind: areas)", "m",
+            applies=("kind", ("areas",)),
+        ),
+    )  # fmt: skip
+    lines_px: list[int] | None = field(
+        default=None,
+        metadata=_meta(
+            "widths of the lines in pixels (kind: lines)",
+            "px",
+            _pixels,
+            applies=("kind", ("lines",)),
+        ),  # fmt: skip
+    )
+    dpi: float = field(
+        default=600.0,
+        metadata=_meta(
+            "resolution of a pixel (1 px = 25.4 mm / dpi)",
+            "1/inch",
+            _dpi,
+            applies=("kind", ("lines",)),
+        ),  # fmt: skip
+    )
+    solid_width: float | None = field(
+        default=None,
+        metadata=_meta(
+            "width of a solid area beside the lines (kind: lines; none: no solid)",
+            "m",
+            _positive,
+            applies=("kind", ("lines",)),
+        ),  # fmt: skip
+    )
+    screen_lpi: float | None = field(
+        default=None,
+        metadata=_meta(
+            "halftone screen frequency (the period must hold whole screen pitches)",
+            "1/inch",
+            _dpi,
+            applies=("kind", ("halftone",)),
+        ),  # fmt: skip
+    )
+    coverage: float | None = field(
+        default=None,
+        metadata=_meta(
+            "fraction of each screen pitch that is image (kind: halftone)",
+            "",
+            _coverage,
+            applies=("kind", ("halftone",)),
+        ),  # fmt: skip
+    )
+    x: list[float] | None = field(
+        default=None,
+        metadata=_meta(
+            "table positions within [-L, L), increasing (kind: table)",
+            "m",
+            applies=("kind", ("table",)),
+        ),  # fmt: skip
+    )
+    v: list[float] | None = field(
+        default=None,
+        metadata=_meta(
+            "table potentials at x (kind: table)", "V", applies=("kind", ("table",))
+        ),  # fmt: skip
+    )
+    v_image: float = field(
+        default=0.0,
+        metadata=_meta(
+            "potential of the image areas (the exposed OPC)",
+            "V",
+            applies=("kind", ("areas", "lines", "halftone")),
+        ),  # fmt: skip
+    )
+
 
 @dataclass
 class ElectrostaticConfig:
@@ -23,7 +139,10 @@ class ElectrostaticConfig:
         default=200e-6, metadata=_meta("L: half period of the image pattern", "m", _positive)
     )
     image_half_width: float = field(
-        default=30e-6, metadata=_meta("b: half width of the image area", "m", _positive)
+        default=30e-6,
+        metadata=_meta(
+            "b: half width of the image area", "m", _positive, applies=("latent_image", (None,))
+        ),
     )
     gap: float = field(
         default=200e-6,
@@ -43,11 +162,12 @@ class ElectrostaticConfig:
             "number of Fourier terms (Eq. 32)", "", _positive, applies=("enabled", (True,))
         ),
     )
-    method: Literal["recurrence", "direct"] = field(
+    method: Literal["recurrence", "direct", "closed_form"] = field(
         default="recurrence",
         metadata=_meta(
-            "'direct' evaluates cos/sin/exp per term, 'recurrence' builds them from their "
-            "first powers (same sum, far fewer transcendentals)",
+            "'direct' evaluates cos/sin/exp of each Fourier term, 'recurrence' builds them from "
+            "their first powers (same sum, far fewer transcendentals); 'closed_form' sums the "
+            "exact field of each edge of the OPC profile instead (no truncation)",
             applies=("enabled", (True,)),
         ),
     )
@@ -85,6 +205,20 @@ class ElectrostaticConfig:
             _positive,
         ),
     )
+    latent_image: LatentImageConfig | None = field(
+        default=None,
+        metadata=_meta(
+            "the OPC's potential profile (none: the paper's image area |x| < image_half_width "
+            "at 0 V)"
+        ),
+    )
+    photoconductor: PhotoconductorConfig | None = field(
+        default=None,
+        metadata=_meta(
+            "the OPC as a dielectric layer over a grounded substrate (none: a bare conductor "
+            "at y = 0, the paper's)"
+        ),
+    )
 
 
 @dataclass
@@ -111,13 +245,33 @@ class SpaceChargeConfig:
     toner along z, a line charge q / depth (2D strip Green's function with its electrode
     images, docs/physics/space_charge.md). Needs forces.electrostatic and domain.periodic_x."""
 
-    depth: float = field(
+    depth: float | None = field(
+        default=None,
         metadata=_meta(
-            "D: the depth one disc stands for (line charge q / D; e.g. a toner diameter); also "
-            "turns developed masses into masses per area",
+            "T: the depth one disc stands for, the spacing of its row of toner along z "
+            "(e.g. a toner diameter); turns masses into masses per area (give depth or "
+            "supply_mass_per_area)",
             "m",
             _positive,
-        )
+        ),
+    )
+    supply_mass_per_area: float | None = field(
+        default=None,
+        metadata=_meta(
+            "the toner supply's mass per area; sets depth = (mass of all toner per metre of "
+            "x) / this value (10 mg/cm^2 = 0.1 kg/m^2)",
+            "kg/m^2",
+            _positive,
+        ),
+    )
+    charges: Literal["rows", "lines"] = field(
+        default="rows",
+        metadata=_meta(
+            "'rows': each disc is a row of point charges q along z, depth apart (3D forces at "
+            "contact, the line charge far away); 'lines': each disc is the line charge "
+            "q / depth (the rows' far-field limit)",
+            applies=_SC_ON,
+        ),
     )
     enabled: bool = field(
         default=True,

@@ -229,6 +229,18 @@ def _check_space_charge(s: SceneConfig) -> None:
     if sc is None:
         return
     p = "forces.space_charge"
+    if given(sc, "depth") and given(sc, "supply_mass_per_area"):
+        raise SceneError(
+            f"{p}.supply_mass_per_area",
+            f"got {sc.supply_mass_per_area!r} beside {p}.depth = {sc.depth!r}, which it would "
+            "set; give one of them",
+        )
+    if sc.depth is None and sc.supply_mass_per_area is None:
+        raise SceneError(
+            f"{p}.depth",
+            "missing; give depth (m, the spacing of each disc's row of toner along z) or "
+            "supply_mass_per_area (kg/m^2, which sets it)",
+        )
     if given(sc, "tolerance") and given(sc, "n_modes"):
         raise SceneError(
             f"{p}.tolerance",

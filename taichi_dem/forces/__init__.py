@@ -30,12 +30,16 @@ def body_force_spec(scene: Any) -> tuple[tuple[str, str], ...]:
         on["gravity"] = ""
     es = f.electrostatic
     if es is not None and es.enabled:
-        on["field"] = es.method
+        from .development import variant_of as field_variant
+
+        on["field"] = field_variant(scene)
     if f.drag is not None:
         on["drag"] = ""
     sc = getattr(f, "space_charge", None)
     if sc is not None and sc.enabled:
-        on["space_charge"] = ""
+        from .space_charge import variant_of
+
+        on["space_charge"] = variant_of(scene)
     return tuple((name, on[name]) for name in ORDER if name in on)
 
 

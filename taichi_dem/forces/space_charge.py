@@ -17,10 +17,13 @@ Geometry, depth, cut-off and modes are runtime values: changing them compiles no
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
+import numpy as np
 import taichi as ti
 
+from .. import layered_strip as ls
 from .. import space_charge as sc
 from ..arrays import CHARGE
 from ..flags import F_FIELD_GO, F_FIELD_STALE
@@ -39,6 +42,10 @@ class SpaceChargeSetup:
     n_bins: int
     width_m: float  # bin width P / n_bins
     n_modes: int
+    row_spacing_m: float | None  # T of the rows of point charges (None: line charges)
+    reach_m: float  # the rows' screened term is left out beyond it (0: lines)
+    layer: ls.Layer  # the OPC's dielectric layer (ls.BARE: the conductor)
+    cutoff_m: float  # the near zone's cut-off: forces.space_charge.cutoff or the reach
 
     @property
     def far_m(self) -> float:
@@ -48,50 +55,103 @@ class SpaceChargeSetup:
     @property
     def bound_per_source(self) -> float:
         """Largest field error of one far source in units of its lambda / (4 eps0 h)."""
-        return sc.far_truncation_bound(self.gap_m, self.far_m, self.n_modes)
+        if self.layer.conductor:
+            return sc.far_truncation_bound(self.gap_m, self.far_m, self.n_modes)
+        k, norm = ls.eigenmodes(self.gap_m, self.layer, self.n_modes + 2000)
+        tail = 2.0 * self.gap_m / norm[self.n_modes :] * np.exp(-k[self.n_modes :] * self.far_m)
+        return float(tail.sum())
+
+
+def layer_of(scene: Any) -> ls.Layer:
+    """The scene's OPC layer (forces.electrostatic.photoconductor; ls.BARE without one)."""
+    es = scene.forces.electrostatic
+    pc = None if es is None else es.photoconductor
+    if pc is None:
+        return ls.BARE
+    return ls.Layer(float(pc.thickness), float(pc.relative_permittivity))
+
+
+def depth_of(scene: Any) -> float:
+    """T [m]: forces.space_charge.depth (set from supply_mass_per_area by the Simulation)."""
+    c = scene.forces.space_charge
+    if c.depth is None:
+        raise ValueError(
+            "forces.space_charge.depth is not resolved: supply_mass_per_area needs the "
+            "particles (taichi_dem.toner.resolve_depth)"
+        )
+    return float(c.depth)
 
 
 def space_charge_setup(scene: Any) -> SpaceChargeSetup:
-    """Bins and modes of ``forces.space_charge`` for the scene's box and gap."""
+    """Bins and modes of ``forces.space_charge`` for the scene's box and gap: with rows the
+    near zone reaches at least the rows' screened term (``reach_u(tolerance) T``)."""
     c = scene.forces.space_charge
     d = scene.domain
     gap = float(scene.forces.electrostatic.gap)
     period = float(d.xmax - d.xmin)
-    n_bins = sc.bins_for(period, c.cutoff, c.n_sub)
+    layer = layer_of(scene)
+    rows = c.charges == "rows"
+    t_row = depth_of(scene) if rows else None
+    tol = float(c.tolerance)
+    reach = sc.row_reach_m(t_row, tol) if t_row is not None else 0.0
+    cutoff = max(float(c.cutoff), reach)
+    n_bins = sc.bins_for(period, cutoff, c.n_sub)
     width = period / n_bins
     if c.n_modes is not None:
         modes = int(c.n_modes)
+    elif layer.conductor:
+        modes = sc.modes_for_tolerance(gap, c.n_sub * width, tol)
     else:
-        modes = sc.modes_for_tolerance(gap, c.n_sub * width, c.tolerance)
-    return SpaceChargeSetup(gap, period, float(d.xmin), int(c.n_sub), n_bins, width, modes)
+        modes = sc.layer_modes(gap, layer, c.n_sub * width, tol)
+    return SpaceChargeSetup(
+        gap, period, float(d.xmin), int(c.n_sub), n_bins, width, modes, t_row, reach, layer,
+        cutoff,
+    )  # fmt: skip
+
+
+def aux_of(s: SpaceChargeSetup) -> sc.AuxBlock:
+    """The tables of the rows and of the layer for a setup (cached per setup)."""
+    return _aux_cached(s)
+
+
+@lru_cache(maxsize=8)
+def _aux_cached(s: SpaceChargeSetup) -> sc.AuxBlock:
+    return sc.aux_block(
+        s.gap_m, s.width_m, s.n_bins, s.n_sub, s.n_modes, s.row_spacing_m, s.reach_m, s.layer
+    )
+
+
+#: the iparams of the stages that this force declares (the rest are the engine's: n, the
+#: scratch offsets, the aux block)
+_ENGINE_INTS = {"n": "n", "or": "x_space_charge_r", "oi": "x_space_charge_i",
+                "ov": "x_space_charge_v", "aux": "aux_space_charge"}  # fmt: skip
+_OWN_INTS = tuple(k for k in sc.INT_PARAMS if k not in _ENGINE_INTS)
 
 
 @ti.data_oriented
 class SpaceCharge(BodyForce):
-    """q E_sc in N, E_sc of the strip Green's function with images (prepare: all at once)."""
+    """q E_sc in N, E_sc of the strip Green's function with images (prepare: all at once);
+    the variant says what is compiled in: 'rows' (point-charge rows), 'layer' (the dielectric
+    OPC), both ('rows+layer') or neither ('')."""
 
     name = "space_charge"
-    params = ("sc_x0", "sc_period", "sc_width", "sc_gap", "sc_ymin", "sc_self", "sc_inv_depth")
-    iparams = ("sc_n_bins", "sc_n_sub", "sc_n_modes", "sc_symmetric", "sc_refresh")
+    params = tuple(f"sc_{k}" for k in sc.REAL_PARAMS)
+    iparams = (*(f"sc_{k}" for k in _OWN_INTS), "sc_refresh")
     has_prepare = True
+    uses_aux = True
 
     def bind(self, ns: Any) -> None:
         super().bind(ns)
         reals = {k: getattr(ns, f"p_sc_{k}") for k in sc.REAL_PARAMS}
-        ints = {
-            "n": ns.i_n,
-            "nb": ns.i_sc_n_bins,
-            "sub": ns.i_sc_n_sub,
-            "modes": ns.i_sc_n_modes,
-            "sym": ns.i_sc_symmetric,
-            "or": ns.i_x_space_charge_r,
-            "oi": ns.i_x_space_charge_i,
-            "ov": ns.i_x_space_charge_v,
-        }
+        ints = {k: getattr(ns, f"i_sc_{k}") for k in _OWN_INTS}
+        ints.update({k: getattr(ns, f"i_{v}") for k, v in _ENGINE_INTS.items()})
+        parts = set(self.variant.split("+")) if self.variant else set()
         self.ix = sc.SpaceChargeIndex(
             CHARGE,
             self.part,
             F_FIELD_GO,
+            rows="rows" in parts,
+            layer="layer" in parts,
             **{f"p_{k}": v for k, v in reals.items()},
             **{f"i_{k}": v for k, v in ints.items()},
         )
@@ -100,36 +160,44 @@ class SpaceCharge(BodyForce):
         s = space_charge_setup(model.scene)
         return sc.scratch_sizes(model.n, s.n_bins, s.n_modes)
 
+    def aux_values(self, scene: Any) -> np.ndarray:
+        return aux_of(space_charge_setup(scene)).values
+
     def param_values(self, scene: Any) -> dict[str, float]:
         s = space_charge_setup(scene)
         c = scene.forces.space_charge
-        return {
+        out = {
             "sc_x0": s.x0_m,
             "sc_period": s.period_m,
             "sc_width": s.width_m,
             "sc_gap": s.gap_m,
             "sc_ymin": 1e-6 * s.gap_m,
             "sc_self": 1.0 if c.image_force else 0.0,
-            "sc_inv_depth": 1.0 / float(c.depth),
+            "sc_inv_depth": 1.0 / depth_of(scene),
         }
+        out.update({f"sc_{k}": v for k, v in aux_of(s).reals.items()})
+        return out
 
     def iparam_values(self, scene: Any) -> dict[str, int]:
         s = space_charge_setup(scene)
-        return {
-            "sc_n_bins": s.n_bins,
-            "sc_n_sub": s.n_sub,
-            "sc_n_modes": s.n_modes,
-            "sc_symmetric": 1,
+        out = {
+            "sc_nb": s.n_bins,
+            "sc_sub": s.n_sub,
+            "sc_modes": s.n_modes,
+            "sc_sym": 1,
             "sc_refresh": int(scene.forces.space_charge.refresh_every),
         }
+        out.update({f"sc_{k}": v for k, v in aux_of(s).ints.items()})
+        return out
 
     @ti.func
     def prepare(self, d: ti.template(), step, time):
-        """E_sc at every particle into d.fcache: bin sort, tabulation, far sums (F1), near
-        pairs (N1), the own image and the far part at each target; in the steps that are a
-        multiple of refresh_every K, or the first after set_state (flag F_FIELD_STALE), else
-        the field of the last evaluation is kept (multiple time stepping: the force lags by
-        up to K - 1 steps)."""
+        """E_sc at every particle into d.fcache: bin sort, tabulation, far sums (F1) or (L4),
+        near pairs (N1) with the rows' screened term (R3) and the layer's correction, the own
+        images and the far part at each target; in the steps that are a multiple of
+        refresh_every K, or the first after set_state (flag F_FIELD_STALE), else the field of
+        the last evaluation is kept (multiple time stepping: the force lags by up to K - 1
+        steps)."""
         for _ in range(1):  # one task: the gate every stage's loop bounds are multiplied by
             go = 0
             if step % d.iprm[ti.static(self.L.i_sc_refresh)] == 0 or d.flags[F_FIELD_STALE]:
@@ -144,10 +212,27 @@ class SpaceCharge(BodyForce):
         return d.qmat[i][ti.static(CHARGE)] * d.fcache[i]
 
 
+def variant_of(scene: Any) -> str:
+    """The compiled variant of a scene's space charge: 'rows', 'layer', 'rows+layer' or ''."""
+    c = scene.forces.space_charge
+    parts = []
+    if c.charges == "rows":
+        parts.append("rows")
+    if not layer_of(scene).conductor:
+        parts.append("layer")
+    return "+".join(parts)
+
+
 def describe(scene: Any) -> dict[str, Any]:
     """The evaluator's setup of a scene, for summaries and docs (SI units)."""
     s = space_charge_setup(scene)
     return {
+        "charges": scene.forces.space_charge.charges,
+        "depth_m": depth_of(scene),
+        "row_reach_m": s.reach_m,
+        "photoconductor_thickness_m": s.layer.thickness_m,
+        "photoconductor_permittivity": s.layer.permittivity if not s.layer.conductor else None,
+        "cutoff_m": s.cutoff_m,
         "bins": s.n_bins,
         "bin_width_m": s.width_m,
         "modes": s.n_modes,

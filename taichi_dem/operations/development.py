@@ -15,13 +15,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .. import toner
+from .. import development_limits, toner
 from .base import CsvSeries, Operation, OutputError, Run, Trigger
 
 HEADER = [
     "time_s", "step", "developed_count", "developed_mass_kg", "developed_kg_m2",
     "fog_count", "fog_mass_kg", "fog_kg_m2", "in_flight", "on_roll", "lost",
+    "top_field_V_m", "drive_V_m", "layer_cancels", "roll_above", "roll_detachable", "limit",
 ]  # fmt: skip
+#: the limit column's codes (taichi_dem.development_limits: over the image areas, the most
+#: frequent)
+LIMIT_CODES = {"time": 0, "supply": 1, "space charge": 2}
 #: kg/m^2 to mg/cm^2
 MG_CM2 = 100.0
 
@@ -29,7 +33,8 @@ MG_CM2 = 100.0
 class DevelopmentSeries(Operation):
     """Counts and masses (per area) of developed toner and fog every `period` steps."""
 
-    files = ("development.csv", "development.png")
+    files = ("development.csv", "development.png", "development_areas.csv",
+             "development_areas.png")  # fmt: skip
 
     def __init__(self, period: int) -> None:
         self.trigger = Trigger(period=period, at_start=True, at_end=True)
@@ -50,11 +55,20 @@ class DevelopmentSeries(Operation):
             return "" if v is None else f"{v:.9g}"
 
         dev, fog = f.mass_of("developed"), f.mass_of("fog")
+        lims = development_limits.area_limits(sim, f)
+        self.limits = lims
+        names = [lim.limit for lim in lims]
+        top = max(set(names), key=names.count) if names else "time"
         row = [
             f"{sim.time:.9g}", str(sim.step_count),
             str(f.count("developed")), f"{dev:.9g}", per_area(dev, True),
             str(f.count("fog")), f"{fog:.9g}", per_area(fog, False),
             str(f.count("in_flight")), str(f.count("on_roll")), str(f.count("lost")),
+            f"{_mean(lim.total_V_m for lim in lims):.6g}",
+            f"{_mean(lim.drive_V_m for lim in lims):.6g}",
+            f"{_mean(lim.layer_cancels for lim in lims):.6g}",
+            str(sum(lim.on_roll for lim in lims)), str(sum(lim.roll_detachable for lim in lims)),
+            str(LIMIT_CODES[top]),
         ]  # fmt: skip
         self.rows.append(row)
         self._series.write(run, row)
@@ -65,16 +79,23 @@ class DevelopmentSeries(Operation):
     def report(self, run: Run) -> dict[str, Any]:
         sim = run.sim
         w = sim.waveform
-        limits = {
+        limits: dict[str, Any] = {
             "mean_bias_V": w.mean_V,
             "limit_mean_bias_kg_m2": toner.limit_mass_per_area(sim, w.mean_V),
             "limit_v_high_kg_m2": toner.limit_mass_per_area(sim, w.v_high_V),
+            **toner.areal_densities(sim),
         }
+        lims = getattr(self, "limits", None) or development_limits.area_limits(sim)
+        limits["areas"] = development_limits.summary(lims)
+        limits["probe_heights"] = "a test toner of the mean radius resting on the layer"
+        limits["at_roll_voltage_V"] = sim.scene.forces.electrostatic.v_high
         if self.rows:
             try:
                 plot_development(self.rows, limits, sim, run.out / "development.png")
+                if len(lims) > 1:
+                    write_areas(lims, sim, run.out)
             except OSError as exc:
-                raise OutputError(f"writing {run.out / 'development.png'}: {exc}") from None
+                raise OutputError(f"writing in {run.out}: {exc}") from None
         return {"development_limits": limits}
 
 
@@ -119,8 +140,63 @@ def plot_development(rows: list[list[str]], limits: dict[str, Any], sim: Any, pa
     ax.set_xlim(0.0, t[-1])
     ax.set_xlabel(r"t [$\mu$s]  (shaded: roll at v_high)")
     sc = sim.scene.forces.space_charge
-    state = "space charge off" if sc is None or not sc.enabled else "space charge on"
-    ax.set_title(f"{sim.scene.name}: development against time ({sim.n} toner, {state})",
-                 fontsize=9)  # fmt: skip
+    state = "space charge off"
+    if sc is not None and sc.enabled:
+        state = f"space charge on ({sc.charges})"
+    title = f"{sim.scene.name}: development against time ({sim.n} toner, {state})"
+    sup = limits.get("supply_kg_m2")
+    if sup is not None:
+        title += (f"\nsupply {sup * MG_CM2:.3g} mg/cm$^2$ ({limits['supply_toner_per_mm2']:.3g} "
+                  f"toner/mm$^2$), each disc a row of toner {limits['depth_m'] * 1e6:.3g} "
+                  r"$\mu$m apart along z")  # fmt: skip
+    ax.set_title(title, fontsize=8)
     ax.legend(loc="best", fontsize=7)
     fig.savefig(path, dpi=150, bbox_inches="tight")
+
+
+def _mean(values: Any) -> float:
+    v = [x for x in values if x == x]
+    return sum(v) / len(v) if v else float("nan")
+
+
+def write_areas(lims: list[Any], sim: Any, out: Path) -> None:
+    """development_areas.csv and .png: the developed mass per area of each image area of the
+    latent image against its width, with its limit (taichi_dem.development_limits)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ..latent_image import INCH_M
+
+    li = sim.scene.forces.electrostatic.latent_image
+    dpi = float(li.dpi) if li is not None else 600.0
+    px = INCH_M / dpi
+    lines = ["area,start_m,end_m,width_m,width_px,developed,developed_mg_cm2,layer_top_m,"
+             "drive_V_m,total_V_m,layer_cancels,on_roll,roll_detachable,limit"]  # fmt: skip
+    for lim in lims:
+        mg = "" if lim.developed_kg_m2 is None else f"{lim.developed_kg_m2 * MG_CM2:.6g}"
+        lines.append(
+            f"{lim.area},{lim.start_m:.9g},{lim.end_m:.9g},{lim.width_m:.9g},"
+            f"{lim.width_m / px:.4g},{lim.developed},{mg},{lim.layer_top_m:.6g},"
+            f"{lim.drive_V_m:.6g},{lim.total_V_m:.6g},{lim.layer_cancels:.6g},{lim.on_roll},"
+            f"{lim.roll_detachable},{lim.limit}"
+        )
+    (out / "development_areas.csv").write_text("\n".join(lines) + "\n")
+    if any(lim.developed_kg_m2 is None for lim in lims):
+        return
+    fig = Figure(figsize=(6.0, 4.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    w = [lim.width_m * 1e6 for lim in lims]
+    m = [lim.developed_kg_m2 * MG_CM2 for lim in lims]
+    ax.plot(w, m, "o-", color="C0")
+    for lim, wx, my in zip(lims, w, m):
+        ax.annotate(f"{lim.width_m / px:.3g} px\n({lim.limit})", (wx, my), fontsize=7,
+                    textcoords="offset points", xytext=(4, 4))  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_xlabel(rf"width of the image area [$\mu$m] (1 px = {px * 1e6:.2f} $\mu$m, "
+                  rf"{dpi:g} dpi)")  # fmt: skip
+    ax.set_ylabel(r"developed mass per area [mg/cm$^2$]")
+    ax.set_ylim(bottom=0.0)
+    ax.set_title(f"{sim.scene.name}: developed mass per area against width at t = "
+                 rf"{sim.time * 1e6:.0f} $\mu$s", fontsize=9)  # fmt: skip
+    fig.savefig(out / "development_areas.png", dpi=150, bbox_inches="tight")
