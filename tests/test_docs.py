@@ -105,3 +105,19 @@ def test_readme_python_example_runs(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "completed"
     assert summary["simulated_time_s"] == pytest.approx(0.05, rel=1e-9)
+
+
+def test_one_version_from_one_place():
+    """Reference: pyproject.toml declares the version dynamic, read from
+    taichi_dem.__version__ (written nowhere else), and the CHANGELOG's newest release heading
+    is that version."""
+    import tomllib
+
+    import taichi_dem
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    attr = project["tool"]["setuptools"]["dynamic"]["version"]["attr"]
+    assert attr == "taichi_dem.__version__"
+    releases = re.findall(r"^## (\d+\.\d+\.\d+)", (ROOT / "CHANGELOG.md").read_text(), re.M)
+    assert releases and releases[0] == taichi_dem.__version__
