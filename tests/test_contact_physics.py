@@ -162,6 +162,7 @@ def test_hertz_contact_time_and_max_overlap():
     assert -vr[-1] / w == pytest.approx(1.0, abs=0.01)
 
 
+@pytest.mark.slow
 def test_sliding_to_rolling():
     """A sphere launched sliding on a floor with friction mu starts pure rolling at
     t = 2 u0 / (7 mu g) with speed 5 u0 / 7 (2% tolerance).

@@ -225,6 +225,7 @@ def test_coulomb_bound_in_loaded_bed():
     assert sim.diagnostics()["contacts"] > 60
 
 
+@pytest.mark.slow
 def test_parallel_layout_is_deterministic_and_matches_fused():
     """The parallel kernel layout (one launch per step, parallel loops, pair forces written
     tile by tile in four colours without atomics) is deterministic: two runs give the same
@@ -257,6 +258,7 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
     np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_parallel_strips_are_deterministic_and_match_fused():
     """A bed tall enough for the CPU parallel layout's full-width strips (two colours, at least
     8 strips each, partition.strips) runs deterministically and follows the fused layout to

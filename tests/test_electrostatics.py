@@ -224,6 +224,7 @@ def test_field_is_minus_gradient_of_potential() -> None:
     )
 
 
+@pytest.mark.slow
 def test_field_matches_finite_difference_laplace() -> None:
     """The series solution (Eq. 34-38, N = 50) solves Laplace's equation with the truncated
     V_opc (Eq. 32) at y = 0 and V_dev at y = h.  Reference: an independent 5-point finite-

@@ -64,6 +64,7 @@ def _same_as_rerun(state: dict) -> None:
     assert np.array_equal(state["x"], k[:, 0]) and np.array_equal(state["vy"], k[:, 3])
 
 
+@pytest.mark.slow
 def test_sigterm_keeps_everything_consistent(tmp_path):
     """SIGTERM (what batch schedulers and timeout send) stops the run within about a second
     (here: the process exits within 30 s including finishing its outputs), with exit code
@@ -91,6 +92,7 @@ def test_sigterm_keeps_everything_consistent(tmp_path):
     assert _video_frames(out / "packing.mp4") == pngs == summary["frames"] >= 3
 
 
+@pytest.mark.slow
 def test_ctrl_c_twice_still_finishes_the_outputs(tmp_path):
     """Ctrl-C, then Ctrl-C again while the run finishes its outputs: exit code 130, the
     second one is reported and does not interrupt the finishing: the video is playable and
@@ -112,6 +114,7 @@ def test_ctrl_c_twice_still_finishes_the_outputs(tmp_path):
     assert _video_frames(out / "packing.mp4") == pngs >= 3
 
 
+@pytest.mark.slow
 def test_sigkill_loses_at_most_the_steps_since_the_last_checkpoint(tmp_path):
     """SIGKILL cannot be handled: a run killed after a periodic checkpoint (every 40,000
     steps) is continued with --resume from it and ends in the same final state, to the bit,
@@ -163,6 +166,7 @@ def _mount_small_fs(path: Path, size: str) -> bool:
     return r.returncode == 0
 
 
+@pytest.mark.slow
 def test_full_disk_stops_at_the_first_failed_write(tmp_path):
     """A run writing frames onto a 1.5 MB file system that fills up stops at the first failed
     write with exit code 5 and one line naming the file and the error; every frame written
@@ -202,6 +206,7 @@ def test_full_disk_stops_at_the_first_failed_write(tmp_path):
             subprocess.run(["umount", str(fs)], capture_output=True)
 
 
+@pytest.mark.slow
 def test_sighup_finishes_the_outputs_like_sigterm(tmp_path):
     """SIGHUP (the terminal or ssh session closed) stops the run like SIGTERM: exit code 129
     (128 + 1), a summary saying so, state_last_good.npz and a checkpoint of the same step, a

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from taichi_dem import Simulation
 from taichi_dem.beds import bed_particles, bed_scene
@@ -22,6 +23,7 @@ def _bed(precision: str, state: dict | None = None) -> Simulation:
     return Simulation(s, particles=p)
 
 
+@pytest.mark.slow
 def test_settled_bed_keeps_its_contacts_in_float32():
     """A 300-bead bed (Table 1 glass, 10 mm) settled in float64 in a vessel 100 m from the
     origin, continued for 10,000 steps in float32 and in float64 from the same state: the
@@ -53,6 +55,7 @@ def test_settled_bed_keeps_its_contacts_in_float32():
     assert np.abs(s32["y"] - s64["y"]).max() < 1e-4
 
 
+@pytest.mark.slow
 def test_space_charge_in_float32_far_from_the_origin():
     """Space charge (forces.space_charge) on two toner 6.5 um apart (just touching) and on
     pairs across the periodic seam, in a box whose origin is 1 m from x = 0: in float32 the

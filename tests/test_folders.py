@@ -13,6 +13,7 @@ import pytest
 from taichi_dem.cli import main
 
 
+@pytest.mark.slow
 def test_a_running_run_keeps_its_folder_against_overwrite_resume_and_rerun(
     tmp_path, monkeypatch, capsys
 ):
@@ -57,6 +58,7 @@ def _completed(tmp_path, monkeypatch, **sections):
     return path, tmp_path / "renders" / "tiny"
 
 
+@pytest.mark.slow
 def test_rerun_into_the_default_folder_replaces_the_previous_run(tmp_path, monkeypatch, capsys):
     """Issue 26, defaults that forgive: a scene rerun into its default folder (no --out) with
     fewer frames replaces the previous run's outputs and says so in one line; the folder then
@@ -86,6 +88,7 @@ def test_rerun_into_the_default_folder_replaces_the_previous_run(tmp_path, monke
     ],
     ids=["unknown-file", "interrupted-run", "other-scene"],
 )
+@pytest.mark.slow
 def test_default_folder_refuses_what_a_rerun_must_not_replace(
     tmp_path, monkeypatch, capsys, spoil, message
 ):
@@ -108,6 +111,7 @@ def _edit_summary(out, **changes):
     p.write_text(json.dumps({**json.loads(p.read_text()), **changes}))
 
 
+@pytest.mark.slow
 def test_explicit_out_with_a_previous_run_is_still_refused(tmp_path, capsys):
     """An explicit --out holding a completed run of the same scene is refused as before
     (exit 2 naming --overwrite and --resume): only the default folder forgives."""
@@ -122,6 +126,7 @@ def test_explicit_out_with_a_previous_run_is_still_refused(tmp_path, capsys):
     assert fk.snapshot(out) == before
 
 
+@pytest.mark.slow
 def test_a_stale_lock_of_a_killed_run_does_not_block(tmp_path, capsys):
     """A run killed by SIGKILL leaves its .lock file (with its pid), but the flock died with
     it: the next run into that folder (--overwrite) runs and completes (exit 0).

@@ -30,6 +30,7 @@ def _check_stopped_cleanly(out, r, what):
     return summary
 
 
+@pytest.mark.slow
 def test_full_disk_during_frames_keeps_summary_state_and_a_playable_or_no_video(tmp_path):
     """Frames (PNG and MP4) of a run filling a 1 MiB file system: exit 5 and one error line
     naming the failed file; every PNG left is complete; the MP4 plays (its frames counted
@@ -53,6 +54,7 @@ def test_full_disk_during_frames_keeps_summary_state_and_a_playable_or_no_video(
             assert len(warned) == 1, summary.get("warnings")
 
 
+@pytest.mark.slow
 def test_full_disk_during_a_checkpoint_keeps_the_older_ones(tmp_path):
     """A run of 600 particles (checkpoints of about 250 kB every 200 steps, no frames) on a
     1.5 MiB file system: the checkpoint that does not fit stops the run with exit 5 and one

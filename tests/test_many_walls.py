@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from taichi_dem import Simulation
 
@@ -20,6 +21,7 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
     return np.linalg.norm(p[:, None, :] - c, axis=-1)
 
 
+@pytest.mark.slow
 def test_hopper_of_200_segments_compiles_like_a_box_and_pours_without_tunnelling():
     """The hopper's 200 segments are runtime data: its Structure equals that of the same
     physics with 4 walls, so they share one compiled engine. Poured for 0.6 s (30,000 steps),

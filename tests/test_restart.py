@@ -30,8 +30,8 @@ def _bed(precision: str, mode: str) -> Simulation:
     return Simulation(s, particles=p)
 
 
-@pytest.mark.parametrize("precision", ["float64", "float32"])
-@pytest.mark.parametrize("mode", ["fused", "parallel"])
+@pytest.mark.parametrize("precision", ["float64", pytest.param("float32", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("mode", ["fused", pytest.param("parallel", marks=pytest.mark.slow)])
 def test_checkpoint_resume_is_bit_identical(tmp_path, precision, mode):
     """A run of 2N steps and a run of N steps, checkpoint, a new Simulation from the
     checkpoint, N steps give bit-identical positions, velocities, contacts and contact
@@ -61,6 +61,7 @@ def test_checkpoint_resume_is_bit_identical(tmp_path, precision, mode):
 
 
 @pytest.mark.parametrize("fmt", [4, 5, 6])
+@pytest.mark.slow
 def test_older_checkpoint_formats_resume_bit_identically(tmp_path, fmt):
     """Checkpoints of formats 4-6 still resume bit-identically in a parallel run. All three
     order their contact tables by particle (slot (layer n + i) cap + k), which reading
@@ -104,6 +105,7 @@ def test_older_checkpoint_formats_resume_bit_identically(tmp_path, fmt):
         assert np.array_equal(a[k], b[k])
 
 
+@pytest.mark.slow
 def test_cli_resume_continues_a_run_to_the_same_final_state(tmp_path):
     """The CLI path: a run writing a checkpoint every 20,000 steps completes 60,000 steps;
     a copy of its folder cut back to the checkpoint at 40,000 (later files removed, as after
@@ -162,6 +164,7 @@ def test_resume_refuses_another_scene(tmp_path):
     assert checkpoint.restore(checkpoint.latest(out), scene=longer).step_count == 10
 
 
+@pytest.mark.slow
 def test_blowup_restores_the_full_state_of_the_step_before(tmp_path):
     """A stack of three spheres on a floor (pair and wall contacts with tangential history)
     at an unstable dt blows up at some step s; after the BlowUpError the whole state (every

@@ -103,6 +103,7 @@ def test_resume_refuses_a_physics_key_and_a_run_ending_before_the_checkpoint(tmp
     assert fk.snapshot(out) == before
 
 
+@pytest.mark.slow
 def test_sigterm_then_resume_continues_video_and_vtk_without_png(tmp_path):
     """A run of 2e7 steps writing a video and VTK frames (every 1e6 steps) but no PNGs,
     stopped by SIGTERM (real subprocess) and resumed with the same scene: the video holds

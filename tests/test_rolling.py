@@ -45,6 +45,7 @@ def _pour(rolling: dict | None) -> Simulation:
     )
 
 
+@pytest.mark.slow
 def test_ten_to_one_bed_settles_with_nothing_rolling():
     """The 10:1 bed of test_stability (150 particles, 1-10 mm) poured and left for 0.8 s:
     without rolling resistance a sphere on the floor keeps rolling (the paper's model has no

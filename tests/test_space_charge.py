@@ -112,6 +112,7 @@ def test_periodic_seam_and_wrapping():
         assert err.max() < 1e-10
 
 
+@pytest.mark.slow
 def test_float32_runtime(scene):
     """In a float32 Taichi runtime the same evaluator (cut-off 20 um, 40 modes: bound 2e-7)
     stays within 6e-5 of the float64 reference at every particle (measured 1.4e-5: float32

@@ -153,6 +153,7 @@ def _kept(k: int, mode: str = "fused") -> Simulation:
     return Simulation(TONER, overrides=over)
 
 
+@pytest.mark.slow
 def test_fused_and_parallel_layouts_agree_to_the_bit():
     """The toner scene with 90 toner on both plates and space charge on: 400 steps of the
     fused layout (one thread, serial stages) and of the parallel layout (parallel tasks,
@@ -292,6 +293,7 @@ def test_refresh_every_keeps_the_field_of_its_last_evaluation():
 
 
 @pytest.mark.parametrize("mode", ["fused", "parallel"])
+@pytest.mark.slow
 def test_resume_between_refreshes_is_bit_identical(tmp_path, mode):
     """refresh_every: 3, a checkpoint at step 7 (two steps after an evaluation at 6): 7 steps,
     checkpoint, a new Simulation from it, 7 more steps give the positions and velocities of

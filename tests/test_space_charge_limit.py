@@ -123,6 +123,7 @@ def test_layer_at_the_limit_screens_the_bias(fraction):
     assert on_opc(fate[:-1]).all()  # the layer stayed on the OPC
 
 
+@pytest.mark.slow
 def test_development_stops_with_space_charge_and_not_without():
     """100 toner of 4 um resting on the roll in 8 rows (a supply 3.3 x the N_lim = 30 toner of a
     uniform layer at M = eps0 dV), dV = 1200 V: with space charge, development stops (nothing
@@ -169,6 +170,7 @@ W_REAL = 250e-9 / (2 * math.pi * 3.5e-6)  # J/m^2
 
 
 @pytest.mark.parametrize("fraction", [0.95, 1.05])
+@pytest.mark.slow
 def test_detachment_field_at_realistic_adhesion(fraction):
     """A 4 um toner (5.9 fC) resting on the roll with DMT adhesion of the measured size
     (w = 250 nN / (2 pi 3.5 um) = 0.0114 J/m^2: F_ad = 2 pi w r = 285.7 nN) and its own image
@@ -272,6 +274,7 @@ def _listed(width: float, kin: np.ndarray, space_charge: str | None = None) -> l
 
 
 @pytest.mark.parametrize("image_force", [False, True])
+@pytest.mark.slow
 def test_supply_fed_to_the_roll_develops_to_the_space_charge_limit(image_force):
     """A supply of 3 x N_lim toner (N_lim: a hexagonal layer at M = eps0 dV, 36 in the 50 um
     box) offered at rest at the roll (4 um, 5.9 fC, dV = 1200 V, space charge on), one at a

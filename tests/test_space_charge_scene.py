@@ -31,6 +31,7 @@ def test_scene_loads_with_its_promises():
     assert s.contact.adhesion is not None
 
 
+@pytest.mark.slow
 def test_development_series_of_a_shortened_scene(tmp_path):
     """200 toner over one image period for 30 us, with the development operations:
     development.csv has a row per sample, its last row's counts and masses per area equal

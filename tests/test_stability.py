@@ -36,6 +36,7 @@ def _limit() -> float:
     return Simulation(_drop(1e-7)).limit.dt_limit
 
 
+@pytest.mark.slow
 def test_dt_at_09_limit_runs_with_bounded_energy():
     """At dt = 0.9 x the stability limit (exact here: one linear contact mode with critical
     damping, omega dt <= c(zeta=1) of damped symplectic Euler) the energy never exceeds its
@@ -54,6 +55,7 @@ def test_dt_at_09_limit_runs_with_bounded_energy():
     assert R - sim.state()["y"][0] == pytest.approx(M * 9.81 / 1e6, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_dt_at_15_limit_refused_then_guard_stops(tmp_path, capsys):
     """dt = 1.5 x the limit is refused at load with the limit in the message; with
     simulation.allow_unstable_dt the run goes ahead and the blow-up guard stops it, naming
@@ -98,6 +100,7 @@ def test_guard_stops_on_nan_in_the_step():
     assert np.isfinite(sim.state()["x"]).all()
 
 
+@pytest.mark.slow
 def test_fast_wall_impact_does_not_tunnel():
     """A sphere hitting a wall head-on at 50 m/s with a stable dt (0.5 x the limit computed
     for its 20% peak overlap) rebounds and never passes the wall: its centre stays above the
@@ -137,6 +140,7 @@ def test_deep_initial_overlap_refused():
         Simulation(scene(items, 1e-6, 1))
 
 
+@pytest.mark.slow
 def test_ten_to_one_bed_settles():
     """A bed poured from sizes spanning 10:1 (1-10 mm, log-normal) settles without
     explosion: every particle stays in the vessel, overlaps stay below 5% of the smaller
@@ -162,6 +166,7 @@ def test_ten_to_one_bed_settles():
     assert np.all(np.abs(st["x"]) <= 0.08) and np.all(st["y"] > 0)
 
 
+@pytest.mark.slow
 def test_settled_bed_stays_at_rest():
     """A settled bed of 1000 particles run for 1e6 more steps stays at rest: the kinetic
     energy does not grow above its value after settling (or 1e-12 J, whichever is larger),

@@ -128,6 +128,7 @@ def test_grid_product_and_stable_ids(tmp_path):
     assert all(not s.output.png and not s.output.video for s in scenes)
 
 
+@pytest.mark.slow
 def test_local_cluster_sweep_failure_and_restart(tmp_path, capsys, cluster):
     """Three runs on a local cluster of 2 workers: two complete, one blows up (dt = 2e-6 s,
     60x the stability limit) and is a failed row with its BlowUpError; the figures equal the
@@ -175,6 +176,7 @@ def test_local_cluster_sweep_failure_and_restart(tmp_path, capsys, cluster):
     assert rows(out / "sweep.csv")[ids[2]]["status"] == "failed"
 
 
+@pytest.mark.slow
 def test_scheduler_address(tmp_path, cluster):
     """--scheduler ADDRESS runs a grid on the cluster started here; every run completes with
     steps = end_time / dt = 2000, with its frames, video and field plots (a dask worker is a

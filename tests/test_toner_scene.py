@@ -120,6 +120,7 @@ def test_one_period_develops_the_image_area(one_period):
     assert d["image_area"]["count"] + d["on_roll"]["count"] == 45
 
 
+@pytest.mark.slow
 def test_float32_matches_float64_landings(one_period):
     """float32 and float64 runs of the toner scene give the same first-landing x of every
     toner within 0.1 um and the same developed count.
@@ -143,6 +144,7 @@ def test_float32_matches_float64_landings(one_period):
     assert np.abs(t32[landed, 0] - t64[landed, 0]).max() < 1e-7  # s
 
 
+@pytest.mark.slow
 def test_toner_cli_writes_every_output(tmp_path):
     """The toner scene, shortened with --set, runs from the CLI and writes frames, video,
     potential.png, waveform.png, state, time series and a summary with the development
@@ -189,6 +191,7 @@ def test_periodic_width_must_be_whole_field_periods():
         load_scene(TONER, ["domain.xmax=3.0e-4"])
 
 
+@pytest.mark.slow
 def test_stokes_drag_terminal_velocity():
     """With Stokes air drag a charged toner in a uniform field (V_ch = 0, constant roll
     voltage) reaches the terminal velocity v = q E / (6 pi mu r), E = V / h.

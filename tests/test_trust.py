@@ -29,6 +29,7 @@ SHORT = [
 R = 1e-4
 
 
+@pytest.mark.slow
 def test_tall_periodic_box_tiles_its_period_and_sees_the_seam():
     """A periodic box 20 mm wide and 100 m tall needs more than 4e6 cells of the neighbour
     size: the enlarged cells still tile the period exactly (nx cells of period / nx), and two
@@ -54,6 +55,7 @@ def test_tall_periodic_box_tiles_its_period_and_sees_the_seam():
     assert k[0, 2] > 0.049 and k[1, 2] < -0.049  # rebounded across the seam
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("guard", [True, False])
 def test_fast_particle_does_not_tunnel_through_a_segment(guard):
     """A soft particle (E = 1 kPa: dt is stable, but the contact cannot stop it) moving 0.98
@@ -101,6 +103,7 @@ def test_float32_size_ratio_beyond_resolution_warns_with_the_key():
     init_taichi("cpu", "float64")
 
 
+@pytest.mark.slow
 def test_diverging_run_without_guard_reports_the_energy_growth(tmp_path):
     """Two spheres colliding on linear springs without damping at 1.5 times the stability
     limit, guard off, no walls: the run completes, but the summary warns that the kinetic
@@ -126,6 +129,7 @@ def test_diverging_run_without_guard_reports_the_energy_growth(tmp_path):
     assert any("diverged (simulation.guard is off)" in w for w in summary["warnings"])
 
 
+@pytest.mark.slow
 def test_nonempty_output_folder_lifecycle(tmp_path, capsys):
     """A folder holding files is refused (exit 2, naming --overwrite and --resume);
     --overwrite removes only what a run writes (stale frames go, the user's notes stay) and
@@ -179,6 +183,7 @@ def test_unwritable_output_folder_is_refused(capsys):
     assert "/proc/taichi_dem_out" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_capacity_beyond_max_is_one_line_exit_4(tmp_path, capsys):
     """A contact table that would have to exceed contact.max_capacity stops the run with
     exit code 4 and one line naming the key (no traceback)."""
@@ -232,6 +237,7 @@ def test_help_documents_exit_codes(capsys):
         assert f"  {code}" in text
 
 
+@pytest.mark.slow
 def test_vtk_frames_read_back_with_an_independent_reader(tmp_path):
     """output.vtk writes particles and contacts per frame with .pvd indices; meshio reads
     the last frame back with the positions, radii, velocities, coordination and charge of

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import re
 
+import pytest
 import taichi as ti
 
 import validation
@@ -18,6 +19,7 @@ CASE_FILES = {
 }
 
 
+@pytest.mark.slow
 def test_quick_validation_writes_tables_numbers_plots_and_converges(tmp_path):
     """The quick report writes report.md (one table per case), report.json and one PNG per
     case; the float64 Hertz contact-time error shrinks as dt shrinks; Taichi is left in
