@@ -32,9 +32,30 @@ METHOD = (
 )
 
 
+def _commit() -> str:
+    """The checkout's commit (short hash, '+ local changes' when the tree differs), or '?'."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except OSError:
+        return "?"
+    return f"{head}{' (+ local changes)' if dirty else ''}" if head else "?"
+
+
 def _meta(command: str, quick: bool, repeats: int, tol: float) -> dict[str, Any]:
     return {
         "command": command,
+        "commit": _commit(),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
         "quick": bool(quick),
         "repeats": repeats,
@@ -50,7 +71,8 @@ def _head(meta: dict[str, Any], total: float) -> list[str]:
         "# Speed against error",
         "",
         f"`{meta['command'].strip()}` on {meta['machine']}, Python {meta['python']}, "
-        f"Taichi {meta['taichi']}, {meta['date']}; {'quick' if meta['quick'] else 'full'} "
+        f"Taichi {meta['taichi']}, {meta['date']}, commit {meta.get('commit', '?')}; "
+        f"{'quick' if meta['quick'] else 'full'} "
         f"set, {meta['repeats']} timed run(s) per setting, tolerance {pct(meta['tolerance'])}; "
         f"total runtime {total:.0f} s.",
         "",
