@@ -8,10 +8,7 @@ diverges without the blow-up guard) becomes a warning.
 
 from __future__ import annotations
 
-import math
 from typing import Any
-
-import numpy as np
 
 from .base import CsvSeries, Operation, Run, Trigger
 
@@ -19,20 +16,12 @@ HEADER = ["time_s", "step", "kinetic_energy_J", "contacts", "max_overlap_over_ra
 
 
 def energy_scale(sim: Any) -> float:
-    """An upper bound (J) of the energy the scene can hold: the initial kinetic energy plus
-    the work gravity can do across the box plus the work q V the field can do on every
-    charge (V the largest electrode potential)."""
-    xlo, xhi, ylo, yhi = sim.box
-    m = sim.model.mass
-    e = sim.kinetic_energy()
-    g = sim.scene.forces.gravity
-    if g is not None:
-        e += float(m.sum()) * math.hypot(*g) * math.hypot(xhi - xlo, yhi - ylo)
-    es = sim.scene.forces.electrostatic
-    if es is not None and es.enabled:
-        v = max(abs(es.v_high), abs(es.v_low), abs(es.v_charge))
-        e += float(np.abs(sim.model.charge).sum()) * 2 * v
-    return max(e, 1e-300)
+    """An upper bound (J) of the kinetic energy the scene's forces can supply from sim's
+    state: :func:`taichi_dem.energy_bound.energy_bound` (kinetic energy, gravity, the field,
+    the elastic energy of the overlaps, adhesion, the toner's own field)."""
+    from ..energy_bound import energy_bound
+
+    return energy_bound(sim)
 
 
 class TimeSeries(Operation):
