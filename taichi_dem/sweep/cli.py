@@ -99,19 +99,25 @@ def main(argv: list[str] | None = None) -> int:
         for run in sweep.runs:
             print(f"{run.run_id} {run.label()}")
         return 0
+    from ..output_folder import FolderError, FolderLock
     from .execute import ClusterError, run_sweep
 
     try:
-        return run_sweep(
-            sweep,
-            scenes,
-            scheduler=args.scheduler,
-            workers=args.workers,
-            arch=args.arch,
-            extra=extra,
-            rerun_failed=args.rerun_failed,
-            quiet=args.quiet,
-        )
+        # one sweep per folder: its table and its runs' folders are this sweep's alone
+        with FolderLock(sweep.out, what="sweep", key="out"):
+            return run_sweep(
+                sweep,
+                scenes,
+                scheduler=args.scheduler,
+                workers=args.workers,
+                arch=args.arch,
+                extra=extra,
+                rerun_failed=args.rerun_failed,
+                quiet=args.quiet,
+            )
+    except FolderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except ClusterError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -113,6 +113,8 @@ def run_sweep(
             print(line, file=sys.stderr, flush=True)
 
     table = ResultTable(sweep)
+    for line in table.notes:
+        say(f"note: {line}")
     done_before = [r for r in sweep.runs if table.status(r) == COMPLETED]
     failed_before = [r for r in sweep.runs if table.status(r) == FAILED]
     todo = [
