@@ -183,3 +183,27 @@ def test_a_garbage_row_before_the_checkpoint_is_named_and_its_sample_missing(tmp
     )
     want = (whole / "timeseries.csv").read_text().splitlines(keepends=True)
     assert ts.read_text() == "".join(want[:5] + want[6:])
+
+
+@pytest.mark.parametrize(
+    "content,message",
+    [
+        ("x,y,radius\n0.0,0.0011,0.001\n0.0025,0.00", "line 3: has 2 cells, the header has 3"),
+        ("x,y,radius\n0.0,0.0011,0.001\n\x00\x00\x01", "line 3: has 1 cells, the header has 3"),
+        ("", "has no rows"),
+        ("x,y,radius\n0.0,abc,0.001\n", "line 2.y: got 'abc'; expected a number"),
+    ],
+    ids=["truncated-row", "nul-bytes", "empty", "garbled-cell"],
+)
+def test_a_damaged_particle_csv_is_one_line_naming_file_and_line(
+    tmp_path, capsys, content, message
+):
+    """A scene's CSV particle file cut mid-row, with NUL bytes, empty, or with a garbled
+    cell: exit 2 and one line naming the key, the file and the line."""
+    s = fk.tiny(output={"png": False, "video": False, "fps": None})
+    (tmp_path / "p.csv").write_text(content)
+    s["particles"] = [{"kind": "csv", "file": "p.csv", "material": "glass"}]
+    path = fk.write_scene(tmp_path, s)
+    assert main([str(path), "--check"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "particles.0.file" in err and message in err, err

@@ -6,6 +6,7 @@ output of ffmpeg reaches the terminal. Real subprocess runs on a small file syst
 from __future__ import annotations
 
 import json
+import subprocess
 
 import faultkit as fk
 import numpy as np
@@ -77,3 +78,37 @@ def test_full_disk_during_a_checkpoint_keeps_the_older_ones(tmp_path):
         assert kept
         for ck in kept:
             checkpoint.read(ck)
+
+
+def test_a_killed_renderer_stops_the_run_cleanly(tmp_path):
+    """The frame renderer (the run's render process) killed with SIGKILL mid-run: the run
+    stops with exit 5 and one line saying the renderer stopped, writes summary.json and
+    state_last_good.npz, and its video plays (the encoder finishes it when its input closes)
+    or was removed with a warning; it does not hang."""
+    import os
+    import signal
+
+    path = fk.write_scene(tmp_path, fk.forever())
+    out = tmp_path / "k"
+    proc = fk.start([str(path), "--quiet", "--out", str(out)])
+    try:
+        fk.stepping(out, proc)
+        kids = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "spawn_main"],
+                              capture_output=True, text=True).stdout.split()  # fmt: skip
+        assert len(kids) == 1, kids
+        os.kill(int(kids[0]), signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 5, err
+    errors = [ln for ln in err.splitlines() if ln.startswith("error:")]
+    assert errors == ["error: the frame renderer stopped unexpectedly"], err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"].startswith("failed writing output")
+    assert int(np.load(out / "state_last_good.npz")["step"]) == summary["steps"]
+    video = out / "tiny.mp4"
+    if video.exists():
+        assert fk.video_frames(video) > 0
+    else:
+        assert any("tiny.mp4 removed" in w for w in summary["warnings"])

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import queue
+import time
 from pathlib import Path
 from typing import Any
 
@@ -177,8 +178,14 @@ class Frames(Operation):
             vdev = float(roll_voltage(sim.time, sim.waveform))
             bar = (vdev, min(es.v_low, 0.0), max(es.v_high, 0.0), f"roll {vdev:+.0f} V")
         if self._worker is not None:
-            self.check(run)
-            self._worker.jobs.put((self.index(sim.step_count), k[:, 0], k[:, 1], lines, bar))
+            job = (self.index(sim.step_count), k[:, 0], k[:, 1], lines, bar)
+            while True:  # a renderer that died with the queue full must not hang the run
+                self.check(run)
+                try:
+                    self._worker.jobs.put(job, timeout=1.0)
+                    break
+                except queue.Full:
+                    continue
         if self._live is not None:
             self._live.show(k, self.colour)
         self.count += 1
@@ -203,21 +210,42 @@ class Frames(Operation):
         if w is None:
             self._remake_video(run)
             return
-        try:
-            w.jobs.put(None, timeout=60)
-        except queue.Full:
-            pass
+        while w.alive():  # the stop sign, unless the renderer is gone
+            try:
+                w.jobs.put(None, timeout=1.0)
+                break
+            except queue.Full:
+                continue
         w.stop(600)
         errors = []
         while (msg := w.error()) is not None:
             if msg.startswith(WARNING):
                 run.warn(msg[len(WARNING) :])
-            elif msg != "done":
+            elif msg == "done":
+                self._done = True
+            else:
                 errors.append(msg)
         self._worker = None
+        if not self._done:
+            self._check_orphan_video(run)
         if errors and run.status in ("completed", "running"):
             raise OutputError(f"writing {errors[0]}")
         self._remake_video(run)
+
+    def _check_orphan_video(self, run: Run) -> None:
+        """The renderer died (killed): its encoder finishes the file on its own when its
+        input closes; a video still incomplete after 10 s is removed with a warning."""
+        from ..video import is_complete
+
+        path = self._video_path(run)
+        if not self.video or not path.exists():
+            return
+        t0 = time.monotonic()
+        while not is_complete(path) and time.monotonic() - t0 < 10.0:
+            time.sleep(0.2)
+        if not is_complete(path):
+            path.unlink()
+            run.warn(f"{path.name} removed: the frame renderer stopped and left it unplayable")
 
     def _remake_video(self, run: Run) -> None:
         """A resumed run's video, encoded from all PNG frames (the earlier one was partial);
