@@ -129,7 +129,8 @@ def test_explicit_out_with_a_previous_run_is_still_refused(tmp_path, capsys):
 @pytest.mark.slow
 def test_a_stale_lock_of_a_killed_run_does_not_block(tmp_path, capsys):
     """A run killed by SIGKILL leaves its .lock file (with its pid), but the flock died with
-    it: the next run into that folder (--overwrite) runs and completes (exit 0).
+    it: the next run into that folder (--overwrite) runs and completes (exit 0). Its render
+    process finishes the video on its own: it plays, with every PNG frame.
 
     Reference: flock(2) locks are released when the holder's file descriptors close."""
     path = fk.write_scene(tmp_path, fk.forever())
@@ -141,6 +142,11 @@ def test_a_stale_lock_of_a_killed_run_does_not_block(tmp_path, capsys):
         proc.kill()
         proc.communicate(timeout=60)
     assert (out / ".lock").read_text() == str(proc.pid)
+    # the render process notices its parent is gone and finishes the video
+    from taichi_dem.video import is_complete
+
+    fk.wait_for(lambda: is_complete(out / "tiny.mp4"), _Alive(), timeout=30, what="the video")
+    assert fk.video_frames(out / "tiny.mp4") == len(fk.frames(out))
     (tmp_path / "short").mkdir()
     short = fk.write_scene(tmp_path / "short", fk.tiny())
     assert main([str(short), "--quiet", "--out", str(out), "--overwrite"]) == 0
@@ -155,3 +161,12 @@ def test_a_rerun_refused_for_its_scene_leaves_the_default_folder_alone(tmp_path,
     before = fk.snapshot(out)
     assert main([str(path), "--quiet", "--set", "simulation.dt=1e-4"]) == 2
     assert fk.snapshot(out) == before
+
+
+class _Alive:
+    """A stand-in process for fk.wait_for that never ends."""
+
+    returncode = None
+
+    def poll(self):
+        return None

@@ -51,8 +51,9 @@ def test_full_disk_during_frames_keeps_summary_state_and_a_playable_or_no_video(
         warned = [w for w in summary.get("warnings", []) if "tiny.mp4 removed" in w]
         if video.exists():
             assert fk.video_frames(video) > 0 and not warned
-        else:
+        else:  # the warning carries the OS error, through ffmpeg's last line
             assert len(warned) == 1, summary.get("warnings")
+            assert "No space left on device" in warned[0] or "too large" in warned[0]
 
 
 @pytest.mark.slow
@@ -112,3 +113,18 @@ def test_a_killed_renderer_stops_the_run_cleanly(tmp_path):
         assert fk.video_frames(video) > 0
     else:
         assert any("tiny.mp4 removed" in w for w in summary["warnings"])
+
+
+def test_a_run_without_space_for_its_last_files_does_not_start(tmp_path):
+    """A file system of 256 KiB cannot hold the 512 KiB the run reserves for its summary and
+    last-good state: the run does not start (exit 5, one line naming the folder and the space
+    it needs) and leaves no partial files behind."""
+    with fk.SmallDisk(tmp_path / "fs", 1 << 18) as disk:
+        path = fk.write_scene(tmp_path, fk.tiny())
+        out = disk.folder / "o"
+        r = fk.run([str(path), "--quiet", "--out", str(out)], preexec_fn=disk.preexec)
+        assert r.returncode == 5, r.stderr
+        errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+        assert len(errors) == 1 and "no space for the run's final state and summary" in errors[0]
+        assert "524,600 bytes" in errors[0]
+        assert not (out / ".reserve").exists() and not (out / "summary.json").exists()
