@@ -153,6 +153,7 @@ def test_a_stale_lock_of_a_killed_run_does_not_block(tmp_path, capsys):
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
 
 
+@pytest.mark.slow
 def test_a_rerun_refused_for_its_scene_leaves_the_default_folder_alone(tmp_path, monkeypatch):
     """A rerun into the default folder whose scene is refused when the simulation is built
     (dt beyond the stability limit) exits 2 before the folder is touched: the previous run's

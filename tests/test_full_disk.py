@@ -81,6 +81,7 @@ def test_full_disk_during_a_checkpoint_keeps_the_older_ones(tmp_path):
             checkpoint.read(ck)
 
 
+@pytest.mark.slow
 def test_a_killed_renderer_stops_the_run_cleanly(tmp_path):
     """The frame renderer (the run's render process) killed with SIGKILL mid-run: the run
     stops with exit 5 and one line saying the renderer stopped, writes summary.json and

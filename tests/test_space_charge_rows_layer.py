@@ -67,7 +67,7 @@ CASES = [  # (x1, y1, x2, y2): touching to 3 h, near each plate and mid-gap, acr
 ]
 
 
-@pytest.mark.parametrize("layer", [False, True])
+@pytest.mark.parametrize("layer", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_pair_forces_of_rows_equal_the_reference(layer):
     """Two toner as rows of point charges (T = 6.4 um), over the bare conductor and over the
     20 um, kappa = 3 OPC layer, in a 1.6 mm box: the engine's force on each equals the

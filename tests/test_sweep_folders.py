@@ -83,6 +83,7 @@ def test_a_second_sweep_into_a_busy_folder_is_refused(tmp_path, address, capsys)
     assert not any((out / "runs" / r.run_id).exists() for r in load_sweep(b).runs)
 
 
+@pytest.mark.slow
 def test_the_table_is_rebuilt_from_the_runs_on_disk(tmp_path, address, capsys):
     """After a sweep of two runs: sweep.csv deleted, or replaced by garbage, is rebuilt from
     the runs' folders (run.json, summary.json) without running them again (a damaged table
