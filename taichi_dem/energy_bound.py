@@ -12,7 +12,7 @@ diverging one:
 - the development field: |q| 2 V_max per particle (V_max the largest electrode potential);
 - the elastic energy of the overlaps of the state: at most K(delta) delta^2 per contact (the
   Hertz energy is (4/15) K delta^2, the linear one K delta^2 / 2), K the normal stiffness at
-  that overlap;
+  that overlap (evaluated per bin of overlaps and radii, at the bin's upper edge);
 - adhesion (DMT: a constant pull-off F_ad while in contact): at most F_ad times the overlap a
   contact reaches, taken as contact.max_overlap_ratio of the largest radius (beyond it the
   overlap warning fires), for 4 contacts per particle;
@@ -34,8 +34,18 @@ import numpy as np
 EPS0 = 8.8541878128e-12  # F/m
 
 
+def _binned(values: np.ndarray) -> np.ndarray:
+    """Each value raised to the upper edge of its bin, 10 bins per decade (at most 26 %
+    higher): overlaps and radii grouped so the stiffness is evaluated once per bin."""
+    v = np.maximum(values, 1e-300)
+    return np.asarray(10.0 ** (np.ceil(np.log10(v) * 10.0) / 10.0))
+
+
 def elastic_energy(sim: Any, pos: np.ndarray) -> float:
-    """Sum of K(delta) delta^2 (J) over the overlaps of pairs and walls at positions pos."""
+    """A bound of the elastic energy (J) of the overlaps of pairs and walls at positions
+    pos: the sum of K(delta) delta^2, with delta and R* raised to the upper edge of their bin
+    (:func:`_binned`; K grows with both), so the stiffness is evaluated once per material
+    pair and bin, not per contact."""
     from .checks import close_pairs
 
     model = sim.model
@@ -48,24 +58,31 @@ def elastic_energy(sim: Any, pos: np.ndarray) -> float:
     if scene.domain.periodic_x:
         period = float(scene.domain.xmax - scene.domain.xmin)
 
-    def stiffness(kind: int, a: int, b: int, r_star: float, delta: float) -> float:
-        row = {k: float(model.table[kind, a, b, c]) for k, c in cols.items()}
-        return float(normal.stiffness_at(row, r_star, delta))
+    def total(kind: int, a: np.ndarray, b: np.ndarray, r_star: np.ndarray, d: np.ndarray) -> float:
+        if d.size == 0:
+            return 0.0
+        rs, dd = _binned(r_star), _binned(d)
+        keys = np.stack([a, b, rs, dd], 1)
+        uniq, count = np.unique(keys, axis=0, return_counts=True)
+        e = 0.0
+        for (ka, kb, kr, kd), c in zip(uniq, count):
+            row = {k: float(model.table[kind, int(ka), int(kb), col]) for k, col in cols.items()}
+            e += float(c) * float(normal.stiffness_at(row, float(kr), float(kd))) * kd * kd
+        return e
 
     e = 0.0
     if sim.n > 1:
         i, j, gap = close_pairs(pos, r, period)
-        for q in np.nonzero(gap < 0)[0]:
-            a, b, d = int(i[q]), int(j[q]), float(-gap[q])
-            r_star = r[a] * r[b] / (r[a] + r[b])
-            e += stiffness(0, int(mat[a]), int(mat[b]), r_star, d) * d * d
+        sel = gap < 0
+        i, j = i[sel], j[sel]
+        e += total(0, mat[i], mat[j], r[i] * r[j] / (r[i] + r[j]), -gap[sel])
     w = sim.walls
-    for lo in range(0, sim.n, 100_000):  # (n, walls) distances in slices
+    for lo in range(0, sim.n if w.n else 0, 100_000):  # (n, walls) distances in slices
         sl = slice(lo, min(lo + 100_000, sim.n))
-        dist = w.gap(pos[sl]) - r[sl, None] if w.n else np.zeros((0, 0))
-        for p, k in zip(*np.nonzero(dist < 0)):
-            d = float(-dist[p, k])
-            e += stiffness(1, int(mat[lo + p]), int(w.material[k]), float(r[lo + p]), d) * d * d
+        dist = w.gap(pos[sl]) - r[sl, None]
+        p, k = np.nonzero(dist < 0)
+        q = lo + p
+        e += total(1, mat[q], w.material[k], r[q], -dist[p, k])
     return e
 
 

@@ -17,6 +17,8 @@ from conftest import skip_unless_required
 from taichi_dem.sweep import load_sweep
 from taichi_dem.sweep.cli import main
 
+pytestmark = pytest.mark.slow  # a local cluster: seconds to start
+
 try:
     import distributed
 except ImportError:  # the sweep extra is not installed
@@ -54,7 +56,6 @@ def _rows(out):
         return {r["run_id"]: r for r in csv.DictReader(f)}
 
 
-@pytest.mark.slow
 def test_a_second_sweep_into_a_busy_folder_is_refused(tmp_path, address, capsys):
     """Sweep A (a real subprocess, two runs of 5e6 steps) holds its folder; sweep B (another
     sweep file, same out) started meanwhile is refused with exit 2 and one line naming A's

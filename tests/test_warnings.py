@@ -84,18 +84,20 @@ def test_toner_with_zero_or_tiny_charge_does_not_warn(tmp_path, qm):
 
 @pytest.mark.slow
 def test_the_toners_own_field_alone_does_not_warn(tmp_path):
-    """One charged toner (q = 5.9e-15 C, r = 4 um) at y = 60 um in the 200 um gap, all
-    electrode potentials 0, the space charge on: its image force (lambda^2-scaled,
-    cot(pi y / h)) pulls it towards the OPC; the kinetic energy it gains comes from its
-    image energy, which the bound includes: no divergence warning.
+    """configs/toner_space_charge.yaml (its kernels compiled by its own tests) with one
+    charged toner (q = 5.9e-15 C, r = 4 um) at y = 60 um in the 200 um gap and all electrode
+    potentials 0: only its image force (lambda^2-scaled, cot(pi y / h)) acts, pulling it
+    towards the OPC; the kinetic energy it gains comes from its image energy, which the bound
+    includes: no divergence warning.
 
     Reference: the image energy q lambda / (4 pi eps0) ln(1 / sin(pi r / h))."""
-    s = json.loads(json.dumps(__import__("yaml").safe_load(TONER.read_text())))
+    import yaml
+
+    s = yaml.safe_load((ROOT / "configs" / "toner_space_charge.yaml").read_text())
     s["simulation"].pop("seed")
     es = s["forces"]["electrostatic"]
     es.update({"v_high": 0.0, "v_low": 0.0, "v_charge": 0.0, "periods": None})
     s["simulation"]["end_time"] = 2e-5
-    s["forces"]["space_charge"] = {"depth": 8e-6}
     s["particles"] = [
         {"kind": "list", "material": "toner",
          "items": [{"x": 0.0, "y": 6e-5, "radius": 4e-6, "charge": 5.9e-15}]}
@@ -136,3 +138,49 @@ def test_frames_switched_on_at_resume_warn_that_earlier_ones_are_missing(tmp_pat
     warned = [w for w in summary["warnings"] if w.startswith("frames/ lacks")]
     assert warned == ["frames/ lacks 2 of the 2 frames before step 400 (first missing: "
                       "frame_00000.png): output.png was off"]  # fmt: skip
+
+
+def _spoil_missing_timeseries(out):
+    (out / "timeseries.csv").unlink()
+
+
+def _spoil_video(out):
+    (out / "tiny.mp4").write_bytes(b"not a video")
+
+
+def _spoil_pvd(out):
+    (out / "particles.pvd").write_text("<VTKFile><Collection><DataSet")
+
+
+@pytest.mark.parametrize(
+    "first,spoil,later,message",
+    [
+        ({}, _spoil_missing_timeseries, [],
+         "timeseries.csv was missing: the samples before step 400 are not in it"),
+        ({}, None, ["output.video=true", "output.fps=10"],
+         "tiny.mp4 starts at step 400: the earlier run wrote no video"),
+        ({"video": True, "fps": 10}, _spoil_video, [],
+         "tiny.mp4: the earlier video could not be read"),
+        ({}, None, ["output.vtk=true"],
+         "vtk/ lacks 2 frames before step 400 (first missing: particles_00000.vtu)"),
+        ({"vtk": True}, _spoil_pvd, [], "particles.pvd could not be read"),
+    ],
+    ids=["timeseries-missing", "video-switched-on", "video-unreadable", "vtk-switched-on",
+         "pvd-damaged"],
+)  # fmt: skip
+def test_what_a_resumed_run_cannot_carry_on_is_named(tmp_path, first, spoil, later, message):
+    """A completed 400-step run (no PNG frames) resumed to 800 steps after its time series
+    was deleted, with a video or VTK frames switched on that it did not write, or with its
+    video or .pvd index damaged: the run completes and a warning in summary.json says what
+    is missing (the resume tests of every output combination show none without a cause)."""
+    out_keys = {"png": False, "video": False, "fps": None, **first}
+    path = fk.write_scene(tmp_path, fk.tiny(output=out_keys))
+    out = tmp_path / "o"
+    assert main([str(path), "--quiet", "--out", str(out)]) == 0
+    if spoil is not None:
+        spoil(out)
+    args = [a for o in ["simulation.steps=800", *later] for a in ("--set", o)]
+    assert main([str(path), "--quiet", "--resume", str(out), *args]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    assert any(message in w for w in summary.get("warnings", [])), summary.get("warnings")
