@@ -11,8 +11,8 @@ layout, one thread) and advanced until its kinetic energy (translation + rotatio
 collapses (a small particle in a site leaves a hole) and settles in 0.4-0.5 s of simulated time
 at 1e3 and 1e4 particles.
 
-Beds larger than ``TILE_BASE`` particles are built from the settled ``TILE_BASE`` bed: copies
-side by side, every other one mirrored (x -> width - x) so that neighbouring copies meet with
+Beds larger than ``TILE_BASE`` (1,000) particles are built from the settled ``TILE_BASE`` bed:
+copies side by side, every other one mirrored (x -> width - x) so that neighbouring copies meet with
 the same particles on both sides of the former wall, positions set at rest (the contacts start
 again from the Hertz force of their overlap, tangential history from zero), then settled the
 same way. A float32 bed is the float64 bed of the same size loaded into a float32 simulation
@@ -48,12 +48,15 @@ from taichi_dem.simulation import BlowUpError
 
 #: per precision: change when the way beds are made changes (old cache entries are then
 #: ignored). float32 2: remade with local lattice frames (float32 beds of version 1, from
-#: absolute float32 positions, did not settle: KE/PE 1.2e-5 and overlaps of 0.13 R at 1e4)
-BED_VERSION = {"float64": 1, "float32": 2}
+#: absolute float32 positions, did not settle: KE/PE 1.2e-5 and overlaps of 0.13 R at 1e4);
+#: float64 2, float32 3: beds above 1,000 tiled from the settled 1,000 bed (was 100,000)
+BED_VERSION = {"float64": 2, "float32": 3}
 #: a bed is settled when KE < KE_FRACTION * sum m g y
 KE_FRACTION = 1e-6
-#: beds above this size are tiled from the settled bed of this size
-TILE_BASE = 100_000
+#: beds above this size are tiled from the settled bed of this size: every bed is then the
+#: same tile (its contacts per particle the same at every size), and a bed of a million is
+#: made in minutes
+TILE_BASE = 1_000
 #: the most particle-steps spent settling from the stack, and when re-settling (tiled, float32)
 MAX_SETTLE_PARTICLE_STEPS = 3e11
 MAX_RESETTLE_PARTICLE_STEPS = 1e10

@@ -26,6 +26,7 @@ from typing import Any
 
 import taichi as ti
 
+from . import schedule
 from .arrays import Bundle
 from .contact_counts import contact_counts_kernel
 from .flags import F_BLOWUP, F_OVERFLOW, F_REBUILD, F_STEP_STATUS, V_SKIN_LEFT
@@ -38,6 +39,12 @@ from .state import Scratch, State
 #: many iterations (the make_cpu_multithreaded_range_for pass; loop_config(block_dim) does not
 #: change it): a loop over fewer than CPU_CHUNK x T items leaves threads idle
 CPU_CHUNK = 512
+
+# phase kinds of the parallel layout's schedule on CPUs (schedule.py)
+K_STOP, K_START = 1, 9
+K_CLEAR, K_COUNT, K_PREFIX, K_SCATTER, K_SORT, K_LISTS, K_TILES = 2, 3, 4, 5, 6, 7, 8
+K_PAIRS = 10  # + colour (0-3)
+K_STEP = 14
 
 
 class Engine:
@@ -56,6 +63,8 @@ class Engine:
         # colour, particles): every thread gets an equal share however few the items, and a
         # slot's serial inner loop keeps pointers and parameters in registers. GPUs: one each.
         SLOTS = CPU_CHUNK * cpu_threads() if cpu else 0
+        WORKERS = cpu_threads() if cpu else 1
+        UNITS = 8 * WORKERS  # units per phase: a few per worker balance uneven ones
 
         @ti.func
         def n_slots_of(count):
@@ -173,6 +182,142 @@ class Engine:
                     status = 3
             d.flags[F_STEP_STATUS] = status
 
+        # ------------------------------------------- parallel layout on CPUs: workers
+        # The same units as parallel_body and rebuild_body (tiles of a colour, particle and
+        # cell ranges), run by one persistent worker per thread through the schedule of
+        # schedule.py, many steps per launch (bit-identical to the kernel per step).
+        colours = tuple(range(s_colours))
+
+        @ti.func
+        def units_of(d: ti.template(), kind):
+            """Units of a phase: up to UNITS (a few per worker) contiguous shares."""
+            count = 1
+            if kind == K_CLEAR or kind == K_SORT:
+                count = part.n_cells(d)
+            elif kind == K_COUNT or kind == K_SCATTER or kind == K_LISTS or kind == K_STEP:
+                count = d.iprm[ti.static(L.i_n)]
+            elif kind >= K_PAIRS:
+                count = part.colour_count(d, kind - K_PAIRS)
+            elif kind == K_STOP:
+                count = 0
+            return ti.min(count, UNITS)
+
+        @ti.func
+        def count_of(d: ti.template(), kind):
+            """The items a phase's units share (cells, particles, tiles of a colour)."""
+            count = d.iprm[ti.static(L.i_n)]
+            if kind == K_CLEAR or kind == K_SORT:
+                count = part.n_cells(d)
+            elif kind >= K_PAIRS and kind < K_STEP:
+                count = part.colour_count(d, kind - K_PAIRS)
+            return count
+
+        @ti.func
+        def unit(d: ti.template(), kind, u, units, s):
+            """Run unit u of a phase of kind at step offset s of this launch."""
+            pl = ti.Vector([d.prm[k] for k in ti.static(range(n_prm))])
+            il = ti.Vector([d.iprm[k] for k in ti.static(range(n_iprm))])
+            unit_work(with_params(d, pl, il), kind, u, units, s)
+
+        @ti.func
+        def unit_work(dl: ti.template(), kind, u, units, s):
+            lo, hi = schedule.share(u, units, count_of(dl, kind))
+            step = dl.step0 + s
+            if kind == K_STEP:
+                for i in range(lo, hi):
+                    integ.step(dl, i, step, s, True)
+            elif kind >= K_PAIRS:
+                for c in ti.static(colours):
+                    if kind == K_PAIRS + c:
+                        for m in range(lo, hi):
+                            part.pair_tile(dl, c, m, pairs.particle)
+            elif kind == K_CLEAR:
+                for c_ in range(lo, hi):
+                    part.clear_cell(dl, c_)
+            elif kind == K_COUNT:
+                for i in range(lo, hi):
+                    part.bin_count(dl, i)
+            elif kind == K_PREFIX:
+                part.prefix_sum(dl)
+            elif kind == K_SCATTER:
+                for i in range(lo, hi):
+                    part.scatter(dl, i)
+            elif kind == K_SORT:
+                for c_ in range(lo, hi):
+                    part.sort_cell(dl, c_)
+            elif kind == K_LISTS:
+                for i in range(lo, hi):
+                    part.build_lists(dl, i)
+            elif kind == K_TILES:
+                part.list_tiles(dl)
+                part.finish(dl)
+
+        @ti.func
+        def start_of(d: ti.template(), s):
+            """The first phase of step s of the launch: the table build when due, else the
+            first pair colour; a stop after the last step or at a fault."""
+            kind = K_STOP
+            if s < d.nsteps and ok(d):
+                kind = K_PAIRS
+                if d.flags[F_REBUILD] != 0:
+                    kind = K_CLEAR
+            return kind
+
+        @ti.func
+        def follow(d: ti.template(), kind, s):
+            """The phase after one of kind at step offset s (read once all its units are
+            done): the build stages and the colours in order, then the particles' step; after
+            it, the step is done unless a fault flag is raised (the host then stops)."""
+            k, s2 = K_STOP, s
+            if kind == K_START:  # the launch's first phase (s = -1)
+                s2 = 0
+                k = start_of(d, 0)
+            elif kind == K_TILES:
+                if ok(d):
+                    k = K_PAIRS
+            elif kind == K_STEP:
+                d.fvals[V_SKIN_LEFT] = 0.0  # every step checks: none skipped after a switch
+                status = 0  # as parallel_body reports it (the state is the same)
+                if ok(d):
+                    status = 1 + 2 * ti.cast(d.flags[F_REBUILD] != 0, ti.i32)
+                    d.sched[schedule.DONE] = s + 1
+                    s2 = s + 1
+                    k = start_of(d, s2)
+                d.flags[F_STEP_STATUS] = status
+            elif kind == K_PAIRS + s_colours - 1:
+                k = K_STEP
+            else:
+                k = kind + 1
+            return k, s2
+
+        @ti.func
+        def after(d: ti.template(), p, kind, s):
+            """Publish record p: the first phase after (kind, s) that has units."""
+            k, s2 = follow(d, kind, s)
+            units = units_of(d, k)
+            while k != K_STOP and units == 0:
+                k, s2 = follow(d, k, s2)
+                units = units_of(d, k)
+            schedule.publish(d, p, k, units, s2, d.epoch)
+
+        def with_launch(d: Any, nsteps: Any, step0: Any, epoch: Any) -> Any:
+            """The bundle with the launch's scalars (a plain Python call at compile time)."""
+            return Bundle(**{**d.__dict__, "nsteps": nsteps, "step0": step0, "epoch": epoch})
+
+        @ti.func
+        def workers_body(d: ti.template(), nsteps, step0, epoch):
+            """Up to nsteps steps from absolute step step0, one worker per thread (launch
+            epoch: see schedule.py); returns the steps completed."""
+            for _ in range(1):
+                d.sched[schedule.DONE] = 0
+                after(with_launch(d, nsteps, step0, epoch), 0, K_START, -1)
+            # Taichi gives each thread a contiguous chunk of at least CPU_CHUNK iterations:
+            # one worker at the start of each chunk
+            for w in range(CPU_CHUNK * WORKERS):
+                if w % CPU_CHUNK == 0:
+                    schedule.run(with_launch(d, nsteps, step0, epoch), epoch, unit, after, K_STOP)
+            return d.sched[schedule.DONE]
+
         def kernel(name: str, body: Any, doc: str, **kw: Any) -> Any:
             return make_kernel(name, body, c.real, c.n_slots, doc=doc, **kw)
 
@@ -191,6 +336,14 @@ class Engine:
             "step_parallel", parallel_body, "One step with parallel loops.",
             scalars={"step": ti.i64, "s": ti.i32},
         )  # fmt: skip
+        self.run_workers = kernel(
+            "run_workers", workers_body, "Advance up to nsteps steps with one worker a thread.",
+            scalars={"nsteps": ti.i32, "step0": ti.i64, "epoch": ti.i32}, returns=ti.i32,
+        )  # fmt: skip
+        #: the parallel layout on CPUs runs persistent workers, unless a force has a
+        #: per-step stage of its own parallel loops (space charge): then a kernel per step
+        self.workers = cpu and s.layout == "parallel" and not integ.has_prepare
+        self._epoch = 0
         # On CPUs the parallel step runs as a one-kernel compute graph: its launch binds the
         # arrays in C++ (about 0.04 ms) instead of in Taichi's Python layer (about 0.2 ms),
         # a per-step cost as large as the work of a few thousand particles. Elsewhere (GPUs,
@@ -224,6 +377,16 @@ class Engine:
         """
         if self.structure.layout == "fused":
             return int(self.run_fused(int(nsteps), int(step0), *args))
+        if self.workers:
+            done = 0
+            while done < nsteps:
+                n = min(nsteps - done, schedule.MAX_STEPS)
+                self._epoch = self._epoch % (schedule.EPOCHS - 1) + 1
+                k = int(self.run_workers(n, int(step0 + done), self._epoch, *args))
+                done += k
+                if k < n:
+                    break
+            return done
         done = 0
         flags = args[NAMES.index("flags")]
         rebuild = flags[F_REBUILD] != 0

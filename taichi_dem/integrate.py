@@ -57,6 +57,8 @@ class SymplecticEuler:
         self.walls = walls  # WallContacts, or None without walls
         self.has_walls = walls is not None
         self.forces = tuple(forces)
+        #: some force has a per-step stage (prepare) of its own loops
+        self.has_prepare = any(f.has_prepare for f in self.forces)
 
     def bind(self, ns: Any) -> None:
         self.L = ns

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
+from . import schedule
 from .arrays import FX, N_KIN
 from .flags import F_FIELD_STALE, F_REBUILD, N_FLAGS, V_SKIN_LEFT
 from .model import Model
@@ -203,7 +204,7 @@ class Scratch:
                 "pcell": ti.ndarray(ti.i32, 3 * n),
                 "tiles": ti.ndarray(ti.i32, 8 + model.grid.n_tiles),
                 # the parallel layout's work schedule on CPUs (engine.py)
-                "sched": ti.ndarray(ti.i32, 1),
+                "sched": ti.ndarray(ti.i32, schedule.size() if parallel else 1),
                 "xr": ti.ndarray(tr, max(nr, 1)),
                 "xi": ti.ndarray(ti.i32, max(ni, 1)),
                 "xv": ti.ndarray(ti.types.vector(2, tr), max(nv, 1)),

@@ -225,26 +225,45 @@ def test_coulomb_bound_in_loaded_bed():
     assert sim.diagnostics()["contacts"] > 60
 
 
+def _run_path(sim: Simulation, path: str, steps: int) -> None:
+    """Advance a parallel-layout simulation through one of its CPU paths: 'workers' (one
+    persistent worker per thread, many steps per launch), 'graph' (a kernel per step through
+    the compute graph) or 'direct' (a kernel per step, launched as on GPUs)."""
+    eng = sim.engine
+    eng.workers, eng.use_graph = path == "workers", path == "graph"
+    try:
+        sim.advance(steps)
+    finally:
+        eng.workers = eng.structure.layout == "parallel" and not eng.comps.integrator.has_prepare
+        eng.use_graph = eng._graph is not None
+
+
 @pytest.mark.slow
 def test_parallel_layout_is_deterministic_and_matches_fused():
-    """The parallel kernel layout (one launch per step, parallel loops, pair forces written
-    tile by tile in four colours without atomics) is deterministic: two runs give the same
-    trajectories, contacts and contact history to the bit; and it follows the fused serial
-    layout, which sums the same forces in another order, to round-off (1e-9 relative after
-    3,000 steps of a settling bidisperse bed with pair and wall contacts and rebuilds).
+    """The parallel kernel layout (pair forces written tile by tile in four colours without
+    atomics) is deterministic: its CPU paths (persistent workers claiming the tiles of a
+    colour in any order, many steps per launch; a kernel per step through the compute graph)
+    give the same trajectories, contacts and contact history to the bit; and it follows the
+    fused serial layout, which sums the same forces in another order, to round-off (1e-9
+    relative after 3,000 steps of a settling bidisperse bed with pair and wall contacts and
+    rebuilds).
 
-    Reference: the parallel layout's own rerun (bitwise), the fused layout (round-off)."""
+    Reference: the other path (bitwise), the fused layout (round-off)."""
     from taichi_dem.beds import bed_particles, bed_scene
 
     runs = []
-    for mode in ("fused", "parallel", "parallel"):
+    for mode, path in (("fused", ""), ("parallel", "workers"), ("parallel", "graph")):
         p, width = bed_particles(120, seed=4, small_fraction=0.3)
         s = bed_scene(width, "float64")
         s["simulation"]["mode"] = mode
         s["contact"] = {"skin": 0.02}
         sim = Simulation(s, particles=p)
-        sim.advance(3000)
         assert sim.mode == mode
+        if mode == "parallel":
+            assert sim.engine.workers  # the CPU default
+            _run_path(sim, path, 3000)
+        else:
+            sim.advance(3000)
         runs.append((sim.kinematics(), sim.contacts(), sim.wall_contacts(), sim.rebuilds))
     (kf, cf, wf, rf), (kp, cp, wp, rp), (kq, cq, wq, rq) = runs
     assert rf == rp == rq >= 2
@@ -258,22 +277,42 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
     np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
 
 
+def test_parallel_workers_grow_tables_and_stop_at_faults_like_the_step_kernels():
+    """A table overflow inside a workers' launch stops it at the step before, the host grows
+    the table and the run goes on: the result equals the kernel-per-step path's to the bit
+    (and the fused layout's with ample capacity to round-off, as in
+    test_table_overflow_grows_and_redoes_step).
+
+    Reference: the kernel-per-step path of the same layout (bitwise)."""
+    out = []
+    for path in ("workers", "graph"):
+        sim = Simulation(scene(_cluster(), 2e-6, 1, contact={"capacity": 1},
+                               simulation={"mode": "parallel"}))  # fmt: skip
+        _run_path(sim, path, 400)
+        assert sim.growths >= 1
+        out.append((sim.save_state(), sim.growths))
+    (a, ga), (b, gb) = out
+    assert ga == gb and a["step"] == b["step"] == 400
+    for k in ("kin", "nbh", "wlh", "nb", "nbc"):
+        assert np.array_equal(a["arrays"][k], b["arrays"][k]), k
+
+
 @pytest.mark.slow
 def test_parallel_strips_are_deterministic_and_match_fused():
     """A bed tall enough for the CPU parallel layout's full-width strips (two colours, at least
     8 strips each, partition.strips) runs deterministically and follows the fused layout to
-    round-off. The strips of a colour are shared out among all threads (engine SLOTS), so on a
+    round-off. The strips of a colour are claimed by all threads' workers, so on a
     multi-core machine they run concurrently: a strip that wrote a partner of another strip of
-    its colour would show as a rerun that differs. The first parallel run launches its steps
-    through the CPU's compute graph, the rerun directly (the GPU path), so the rerun also
-    checks that both launches run the same step.
+    its colour would show as paths that differ. The three CPU paths (workers, a kernel per
+    step through the compute graph, launched directly as on GPUs) give the same state.
 
-    Reference: the parallel layout's own rerun (bitwise), the fused layout (round-off, 1e-9
+    Reference: the other paths (bitwise), the fused layout (round-off, 1e-9
     relative after 400 steps with rebuilds)."""
     from taichi_dem.beds import bed_particles, bed_scene
 
     runs = []
-    for mode, graph in (("fused", False), ("parallel", True), ("parallel", False)):
+    for mode, path in (("fused", ""), ("parallel", "workers"), ("parallel", "graph"),
+                       ("parallel", "direct")):  # fmt: skip
         p, width = bed_particles(12_000, seed=2, small_fraction=0.3)
         s = bed_scene(width, "float64")
         s["simulation"]["mode"] = mode
@@ -281,18 +320,18 @@ def test_parallel_strips_are_deterministic_and_match_fused():
         grid = sim.model.grid
         assert (grid.tile_x == grid.nx) == (mode == "parallel")
         assert sim.structure.colours == (2 if mode == "parallel" else 4)
-        assert sim.engine.use_graph == (mode == "parallel")  # CPU: the parallel step has a graph
-        sim.engine.use_graph = graph
-        try:
+        if mode == "parallel":
+            _run_path(sim, path, 400)
+        else:
             sim.advance(400)
-        finally:
-            sim.engine.use_graph = sim.engine._graph is not None
         runs.append((sim.kinematics(), sim.contacts(), sim.rebuilds))
-    (kf, cf, rf), (kp, cp, rp), (kq, cq, rq) = runs
-    assert rp == rq >= 1
-    assert np.array_equal(kp, kq)
-    for k in ("i", "en", "es"):
-        assert np.array_equal(cp[k], cq[k])
+    (kf, cf, rf), *par = runs
+    kp, cp, rp = par[0]
+    for kq, cq, rq in par[1:]:
+        assert rp == rq >= 1
+        assert np.array_equal(kp, kq)
+        for k in ("i", "en", "es"):
+            assert np.array_equal(cp[k], cq[k])
     assert cf["i"].size > 5000
     np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
