@@ -90,6 +90,7 @@ class Structure:
             mixed_materials=bool(np.any(materials != materials[:1])),
             colours=colours,
             recorders=recorders_for(scene, n_walls > 0),
+            integrator=scene.simulation.integrator,
         )
 
 

@@ -251,10 +251,7 @@ class Partition:
         a = ti.Vector([wg[0], wg[1]])
         b = ti.Vector([wg[2], wg[3]])
         if ti.static(self.local):
-            o = self.origin(d, i)
-            a = a - o
-            if kind != W.HALFPLANE:
-                b = b - o
+            a, b = W.in_frame(kind, a, b, self.origin(d, i))
         return kind, a, b
 
     @ti.func

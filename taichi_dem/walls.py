@@ -183,6 +183,16 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 @ti.func
+def in_frame(kind, a, b, o):
+    """A wall's two vectors in a frame of origin o (m): its points move by -o, a half-plane's
+    normal b does not (exact near the particle: both are close floats)."""
+    a2, b2 = a - o, b
+    if kind != HALFPLANE:
+        b2 = b - o
+    return a2, b2
+
+
+@ti.func
 def wall_gap(kind, a, b, p):
     """Distance (m) from the wall surface to point p and the unit normal from p to the wall.
 

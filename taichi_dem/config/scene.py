@@ -13,6 +13,7 @@ from .particles import ParticleGroup
 from .schema import (
     ON,
     Range,
+    Registered,
     _fraction,
     _meta,
     _non_negative,
@@ -67,6 +68,14 @@ class SimulationConfig:
             "scenes), 'parallel' one launch per step with parallel loops (large scenes), "
             f"'auto': parallel on GPUs and on CPUs of 2+ threads from {PARALLEL_FROM:,} "
             "particles, else fused"
+        ),
+    )
+    integrator: str = field(
+        default="symplectic_euler",
+        metadata=_meta(
+            "time integrator, by its name in taichi_dem.integrate.REGISTRY: "
+            "'symplectic_euler' (Eqs. 23-25); docs/design/engine.md shows how to add one",
+            check=Registered("taichi_dem.integrate:REGISTRY"),
         ),
     )
     guard: bool = field(

@@ -102,6 +102,26 @@ class Range:
         return out
 
 
+@dataclasses.dataclass(frozen=True)
+class Registered:
+    """A check that a name is registered in a registry (``module:attribute``, imported when
+    checked, so that a component registered before the scene is loaded is accepted). The
+    JSON Schema says only that the value is a string: the registry may import Taichi, which
+    the schema's generation does not."""
+
+    registry: str
+
+    def names(self) -> list[str]:
+        import importlib
+
+        module, attr = self.registry.split(":")
+        return sorted(getattr(importlib.import_module(module), attr))
+
+    def __call__(self, v: Any) -> str | None:
+        names = self.names()
+        return None if v in names else f"must be one of {', '.join(map(repr, names))}"
+
+
 _positive = Range(lo=0, lo_open=True, text="must be > 0")
 _non_negative = Range(lo=0, text="must be >= 0")
 _fraction = Range(lo=0, hi=1, text="must be in [0, 1]")
@@ -353,6 +373,8 @@ def json_schema(root: Any, title: str, description: str = "") -> dict[str, Any]:
 
     def with_range(s: dict[str, Any], check: Any) -> dict[str, Any]:
         if check is None:
+            return s
+        if isinstance(check, Registered):
             return s
         if not isinstance(check, Range):
             raise TypeError(f"json_schema: check {check!r} is not a Range (declare it as one)")
