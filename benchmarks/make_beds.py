@@ -59,7 +59,7 @@ KE_FRACTION = 1e-6
 TILE_BASE = 1_000
 #: the most particle-steps spent settling from the stack, and when re-settling (tiled, float32)
 MAX_SETTLE_PARTICLE_STEPS = 3e11
-MAX_RESETTLE_PARTICLE_STEPS = 1e10
+MAX_RESETTLE_PARTICLE_STEPS = 3e9  # a tiled 1e6 bed: 3,000 steps (KE/PE ~2e-6 there)
 #: the fewest steps of settling: the stack (0.1 s) and a re-settled bed (5 ms, a few transits
 #: of a compression wave, ~1400 m/s, across a 4 m bed)
 SETTLE_MIN_STEPS = 40_000
