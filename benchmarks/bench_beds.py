@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -58,11 +59,19 @@ def window_steps(n: int, target: float) -> int:
 
 
 def bed_row(
-    n: int, precision: str, mode: str, threads: int, repeats: int, target: float, cache: Path
+    n: int,
+    precision: str,
+    mode: str,
+    threads: int,
+    repeats: int,
+    target: float,
+    cache: Path,
+    arch: str = "cpu",
 ) -> dict[str, Any]:
-    """Time one configuration on the cached bed; returns the row's data."""
+    """Time one configuration on the cached bed (on arch: 'cpu', 'cuda', ...); returns the
+    row's data."""
     t0 = time.perf_counter()
-    sim = load_bed(n, precision, mode, threads, cache)
+    sim = load_bed(n, precision, mode, threads, cache, arch=arch)
     load_s = time.perf_counter() - t0
     start = sim.save_state()
     t0 = time.perf_counter()
@@ -333,15 +342,19 @@ def lammps_steps(n: int, target: float) -> dict[str, int]:
     return {"steps": steps, "warmup": max(20, steps // 5), "diag": max(20, steps // 5)}
 
 
-def run_lammps(file: str, repeats: int, lmp: str, steps: dict[str, int]) -> dict[str, Any]:
+def run_lammps(
+    file: str, repeats: int, lmp: str, steps: dict[str, int], extra: Sequence[str] = ()
+) -> dict[str, Any]:
     """benchmarks/lammps/run_lammps.py on one bed file with the step counts of
-    :func:`lammps_steps`; its JSON document."""
+    :func:`lammps_steps` and extra options (``--styles``, ``--ranks``, ``--workdir``); its
+    JSON document."""
     tmp = Path(tempfile.mkdtemp(prefix="tdem_lammps_"))
     out = tmp / "lammps.json"
     cmd = [sys.executable, str(HERE / "lammps" / "run_lammps.py"), file,
            "--repeats", str(repeats), "--json", str(out), "--lmp", lmp]  # fmt: skip
     for k, v in steps.items():
         cmd += [f"--{k}", str(v)]
+    cmd += list(extra)
     print(f"\n(running LAMMPS: {' '.join(cmd)})", flush=True)
     try:
         proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True)

@@ -393,8 +393,10 @@ def load_bed(
     mode: str = "fused",
     threads: int | None = 1,
     cache: Path | None = None,
+    arch: str = "cpu",
 ) -> Simulation:
-    """A Simulation holding the cached settled bed (exactly as saved), in the given layout."""
+    """A Simulation holding the cached settled bed (exactly as saved), in the given layout,
+    on arch ('cpu', 'cuda', ...)."""
     files = BedFiles.of(n, precision, cache or cache_dir())
     if not files.checkpoint.exists():
         raise FileNotFoundError(
@@ -404,8 +406,8 @@ def load_bed(
     upgrade(files.checkpoint)
     meta, state, particles = checkpoint.read(files.checkpoint)
     scene = load_scene(meta["scene"], [f"simulation.mode={mode}"])
-    init_taichi("cpu", precision, threads)
-    sim = Simulation(scene, particles=particles, threads=threads)
+    init_taichi(arch, precision, threads)
+    sim = Simulation(scene, particles=particles, arch=arch, threads=threads)
     checkpoint.load_into(sim, meta, state)
     return sim
 
