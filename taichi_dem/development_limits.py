@@ -17,10 +17,14 @@ high level ``v_high``, the development phase):
   applied field at ``v_high`` and of the space charge (the supply's own charge and images,
   the layer's), against the DMT pull-off ``2 pi w r`` of a toner on the roll; a toner is
   *detachable* if the two fields push it towards the OPC harder than that.
-* **the limit**, in this order: *space charge* if the total field at the layer top is at
-  most 10 % of the drive (the layer has stopped development); *supply* if no toner is left
-  on the roll above the area, or fewer than 10 % of it are detachable (what the field can
-  pull off has left); otherwise *time* (the field still pushes and toner could still come).
+* **the limit**, in this order: *space charge* if the layer cancels at least 90 % of the
+  drive at its top (the developed layer has stopped development; what remains of the total
+  field there is then the supply's own, which cannot pull its toner off); *supply* if no
+  toner on the roll above the area is detachable (none left, or all of it held: the field
+  cannot pull off what is left); otherwise *time* (toner could still come). In a supply of
+  several rows only the lowest row can be detachable at a time (the rows below a toner push
+  it towards the roll), and it leaves first, so one detachable toner means development goes
+  on.
 
 The toner's field at the probes is evaluated by a standalone
 :class:`taichi_dem.space_charge.SpaceChargeField` of the scene's setup (the toner plus the
@@ -40,8 +44,8 @@ from . import toner
 
 __all__ = ["AreaLimit", "LIMIT_FRACTION", "area_limits", "probe_fields"]
 
-#: thresholds of the limit's name: the layer-top field below this fraction of the drive is
-#: "space charge"; fewer than this fraction of the roll's toner detachable is "supply"
+#: threshold of the limit's name: the layer cancelling all but this fraction of the drive is
+#: "space charge"
 LIMIT_FRACTION = 0.1
 #: probes per image area
 N_PROBES = 9
@@ -117,7 +121,7 @@ def probe_fields(
         lam = np.where(charged, lam, 0.0)
     xy = np.concatenate([k[:, :2], probes])
     xy[:, 1] = np.clip(xy[:, 1], 1e-3 * s.gap_m, (1 - 1e-3) * s.gap_m)
-    e = f.evaluate_numpy(xy, np.concatenate([lam, np.zeros(probes.shape[0])]))
+    e = f.evaluate_numpy(xy, np.concatenate([lam, np.zeros(probes.shape[0])]), reuse=True)
     return e[n:], e[:n]
 
 
@@ -182,10 +186,10 @@ def area_limits(sim: Any, f: toner.Fates | None = None) -> list[AreaLimit]:
         if a_.depth_m is not None:
             per_area = mass / ((b - a) * periods * a_.depth_m)
         det = int(np.sum(pull[roll] + push_sc[roll] > pull_off[roll]))
-        tot, drv = _median(total[sel]), _median(drive[sel])
-        if tot <= LIMIT_FRACTION * drv:
+        tot, drv, canc = _median(total[sel]), _median(drive[sel]), _median(cancels[sel])
+        if canc >= 1.0 - LIMIT_FRACTION:
             limit = "space charge"
-        elif int(roll.sum()) == 0 or det < LIMIT_FRACTION * int(roll.sum()):
+        elif det == 0:
             limit = "supply"
         else:
             limit = "time"

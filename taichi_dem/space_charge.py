@@ -146,7 +146,8 @@ def SpaceChargeIndex(  # noqa: N802
     gate: int = -1,
     rows: bool = False,
     layer: bool = False,
-    **indices: int,
+    self_in_force: bool = False,
+    **indices: Any,
 ) -> SimpleNamespace:
     """Static indices of the stages' runtime scalars: ``p_<name>`` in ``d.prm`` for
     REAL_PARAMS (``x0``, ``period``, ``width`` [m]: box origin, period, bin width; ``gap``
@@ -160,7 +161,8 @@ def SpaceChargeIndex(  # noqa: N802
     ``d.flags`` of the engine's evaluate-this-step flag (``refresh_every``), -1: always.
     ``rows``, ``layer`` (compile time): add the rows' screened term (each disc a row of point
     charges along z) and the dielectric OPC's correction (near tables, free images and the
-    layered eigenmodes far away)."""
+    layered eigenmodes far away). ``self_in_force``: leave each particle's own image field out
+    of the stages (the engine's force adds it every step, ``space_charge_stages.self_field``)."""
     want = {f"p_{k}" for k in REAL_PARAMS} | {f"i_{k}" for k in INT_PARAMS}
     if set(indices) != want:
         raise ValueError(f"SpaceChargeIndex needs exactly {sorted(want)}, got {sorted(indices)}")
@@ -172,6 +174,7 @@ def SpaceChargeIndex(  # noqa: N802
         gate=int(gate),
         rows=bool(rows),
         layer=bool(layer),
+        self_in_force=bool(self_in_force),
         **{k: int(v) for k, v in indices.items()},
     )
 
@@ -298,14 +301,12 @@ def modes_for_tolerance(gap_m: float, far_m: float, tol: float) -> int:
 # --------------------------------------------------------------------------------------------
 #: the standalone kernel's indices (its own prm / iprm arrays, lam given per particle), one
 #: per compiled variant (rows, layer)
+_INDICES: dict[str, Any] = {
+    **{f"p_{k}": i for i, k in enumerate(REAL_PARAMS)},
+    **{f"i_{k}": i for i, k in enumerate(INT_PARAMS)},
+}
 _STANDALONE = {
-    (rows, layer): SpaceChargeIndex(
-        -1,
-        rows=rows,
-        layer=layer,
-        **{f"p_{k}": i for i, k in enumerate(REAL_PARAMS)},
-        **{f"i_{k}": i for i, k in enumerate(INT_PARAMS)},
-    )
+    (rows, layer): SpaceChargeIndex(-1, rows=rows, layer=layer, **_INDICES)
     for rows in (False, True)
     for layer in (False, True)
 }
@@ -475,20 +476,24 @@ class SpaceChargeField:
             pos, lam, out, self.xr, self.xi, self.xv, self.prm, self.iprm, self.aux, self.ix
         )
 
-    def evaluate_numpy(self, xy: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """Convenience for tests and benchmarks: numpy ``(n, 2)`` [m] and ``(n,)`` [C/m] in,
-        ``(n, 2)`` [V/m] out (copies through ndarrays of the runtime's float type)."""
+    def evaluate_numpy(self, xy: np.ndarray, lam: np.ndarray, reuse: bool = False) -> np.ndarray:
+        """Convenience for tests, benchmarks and analyses: numpy ``(n, 2)`` [m] and ``(n,)``
+        [C/m] in, ``(n, 2)`` [V/m] out (copies through ndarrays of the runtime's float type;
+        ``reuse``: keep those ndarrays for the next call)."""
         xy = np.asarray(xy, dtype=np.float64)
         if xy.shape != (self.n, 2):
             raise ValueError(f"xy must have shape ({self.n}, 2), got {xy.shape}")
         real = _real()
         np_real = np.float64 if real == ti.f64 else np.float32
         vec2 = ti.types.vector(2, real)
-        pos = ti.ndarray(vec2, self.n)
+        arrays = getattr(self, "_io", None) if reuse else None
+        if arrays is None:
+            arrays = (ti.ndarray(vec2, self.n), ti.ndarray(real, self.n), ti.ndarray(vec2, self.n))
+            if reuse:
+                self._io = arrays
+        pos, q, out = arrays
         pos.from_numpy(xy.astype(np_real))
-        q = ti.ndarray(real, self.n)
         q.from_numpy(np.broadcast_to(np.asarray(lam, np.float64), (self.n,)).astype(np_real))
-        out = ti.ndarray(vec2, self.n)
         self.evaluate(pos, q, out)
         return out.to_numpy().astype(np.float64)
 

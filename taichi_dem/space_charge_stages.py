@@ -21,10 +21,11 @@ _N_COLS = 9
 _MODE_COLS = 5
 
 #: largest bins-per-cut-off ``n_sub`` (the near colours are unrolled at compile time)
-MAX_SUB = 4
+MAX_SUB = 2
 
 __all__ = [
     "MAX_SUB",
+    "self_field",
     "sc_bin",
     "sc_far_sums",
     "sc_field",
@@ -160,7 +161,8 @@ def _row_pull(d: ti.template(), ix: ti.template(), dx, dy):
 @ti.func
 def _tab2(d: ti.template(), ix: ti.template(), o, ny, u, v):
     """Bicubic (4 x 4 Lagrange) value of a near table of the layer (layered_strip.NearTables)
-    at ``(|dx|, |Y|) = (u, v)``: ``(E_x, E_y)`` per unit line charge."""
+    at ``(|dx|, |Y|) = (u, v)``: ``(E_x, E_y)`` per unit line charge; ``o`` the table's
+    offset in aux (absolute)."""
     inv = _rp(d, ix, "tab_inv")
     gx = u * inv
     i0 = ti.min(ti.cast(gx, ti.i32), _ip(d, ix, "nxt") - 4)
@@ -169,12 +171,14 @@ def _tab2(d: ti.template(), ix: ti.template(), o, ny, u, v):
     wx = _lagrange4(gx - i0)
     wy = _lagrange4(gy - j0)
     acc = ti.Vector([0.0 * u, 0.0 * u])
-    for p in range(4):  # runtime loops: one copy of the code in each inlined caller
-        row = ti.Vector([0.0 * u, 0.0 * u])
-        for q in range(4):
-            k = o + ((i0 + p) * ny + (j0 + q)) * 2
-            row += wy[q] * ti.Vector([_aux(d, ix, k), _aux(d, ix, k + 1)])
-        acc += wx[p] * row
+    k0 = o + (i0 * ny + j0) * 2
+    for p in range(4):  # runtime loop: one copy of the code in each inlined caller
+        k = k0 + p * ny * 2
+        ax = (wy[0] * d.aux[k] + wy[1] * d.aux[k + 2] + wy[2] * d.aux[k + 4]
+              + wy[3] * d.aux[k + 6])  # fmt: skip
+        ay = (wy[0] * d.aux[k + 1] + wy[1] * d.aux[k + 3] + wy[2] * d.aux[k + 5]
+              + wy[3] * d.aux[k + 7])  # fmt: skip
+        acc += wx[p] * ti.Vector([ax, ay])
     return acc
 
 
@@ -196,8 +200,9 @@ def _layer_pair(d: ti.template(), ix: ti.template(), dx, yi, yj):
     ax = ti.abs(dx)
     sx = 1.0 if dx >= 0.0 else -1.0
     sy = 1.0 if ym >= 0.0 else -1.0
-    ta = _tab2(d, ix, _ip(d, ix, "o_taba"), _ip(d, ix, "nya"), ax, yp)
-    tb = _tab2(d, ix, _ip(d, ix, "o_tabb"), _ip(d, ix, "nyb"), ax, ti.abs(ym))
+    base = d.iprm[ti.static(ix.i_aux)]
+    ta = _tab2(d, ix, base + _ip(d, ix, "o_taba"), _ip(d, ix, "nya"), ax, yp)
+    tb = _tab2(d, ix, base + _ip(d, ix, "o_tabb"), _ip(d, ix, "nyb"), ax, ti.abs(ym))
     fi += ti.Vector([sx * (ta[0] + tb[0]), ta[1] + sy * tb[1]])
     fj += ti.Vector([-sx * (ta[0] + tb[0]), ta[1] - sy * tb[1]])
     return fi, fj
@@ -309,14 +314,17 @@ def sc_far_sums(d: ti.template(), ix: ti.template()):
 def _far_sums_layered(d: ti.template(), ix: ti.template()):
     """(L4) per bin and mode for the dielectric OPC: ``left[b, n] = sum_j lambda_j
     psi_n(y_j) exp(-k_n (w_b - xi_j))``, ``right[b, n]`` with ``exp(-k_n xi_j)``; ``psi_n``
-    and the exponentials by 4-point interpolation in the modes' tables (one thread per bin)."""
+    and the exponentials by 4-point interpolation in the modes' tables (one thread per bin;
+    the tables' rows for a source are located once, outside the loop over modes)."""
     for b in range(_ip(d, ix, "nb") * ti.min(_ip(d, ix, "modes"), 1) * _go(d, ix)):
         ot, ol, orr, _oa = _real_offsets(d, ix)
         _ob, _oc, os, _oo = _int_offsets(d, ix)
         n_modes = _ip(d, ix, "modes")
         m = _modes_alloc(d, ix)
-        oy = _ip(d, ix, "o_ytab")
-        ox = _ip(d, ix, "o_xtab")
+        base = d.iprm[ti.static(ix.i_aux)]
+        oy = base + _ip(d, ix, "o_ytab")
+        ox = base + _ip(d, ix, "o_xtab")
+        width = _rp(d, ix, "width")
         lb = ol + b * m
         rb = orr + b * m
         for n in range(n_modes):
@@ -326,18 +334,27 @@ def _far_sums_layered(d: ti.template(), ix: ti.template()):
             row = ot + _N_COLS * j
             xi, lam = d.xr[row + _XI], d.xr[row + _LAM]
             gy, wy = _ytab(d, ix, d.xr[row + _Y])
-            gl, wl = _xtab(d, ix, _rp(d, ix, "width") - xi)
+            gl, wl = _xtab(d, ix, width - xi)
             gr, wr = _xtab(d, ix, xi)
+            y0 = oy + gy * 2 * n_modes
+            l0 = ox + gl * n_modes
+            r0 = ox + gr * n_modes
+            s2 = 2 * n_modes
             for n in range(n_modes):
-                psi = 0.0 * xi
-                el = 0.0 * xi
-                er = 0.0 * xi
-                for q in ti.static(range(4)):
-                    psi += wy[q] * _aux(d, ix, oy + ((gy + q) * n_modes + n) * 2)
-                    el += wl[q] * _aux(d, ix, ox + (gl + q) * n_modes + n)
-                    er += wr[q] * _aux(d, ix, ox + (gr + q) * n_modes + n)
-                d.xr[lb + n] = d.xr[lb + n] + lam * psi * el
-                d.xr[rb + n] = d.xr[rb + n] + lam * psi * er
+                psi = lam * (
+                    wy[0] * d.aux[y0 + 2 * n] + wy[1] * d.aux[y0 + s2 + 2 * n]
+                    + wy[2] * d.aux[y0 + 2 * s2 + 2 * n] + wy[3] * d.aux[y0 + 3 * s2 + 2 * n]
+                )  # fmt: skip
+                el = (
+                    wl[0] * d.aux[l0 + n] + wl[1] * d.aux[l0 + n_modes + n]
+                    + wl[2] * d.aux[l0 + 2 * n_modes + n] + wl[3] * d.aux[l0 + 3 * n_modes + n]
+                )  # fmt: skip
+                er = (
+                    wr[0] * d.aux[r0 + n] + wr[1] * d.aux[r0 + n_modes + n]
+                    + wr[2] * d.aux[r0 + 2 * n_modes + n] + wr[3] * d.aux[r0 + 3 * n_modes + n]
+                )  # fmt: skip
+                d.xr[lb + n] = d.xr[lb + n] + psi * el
+                d.xr[rb + n] = d.xr[rb + n] + psi * er
 
 
 @ti.func
@@ -596,11 +613,15 @@ def sc_field(d: ti.template(), ix: ti.template()):
                     ay += (sd * sm - sh2 * ct) * inv
             t *= e_step
         ex = st * ax
-        ey = ay - _rp(d, ix, "self") * d.xr[rk + _K] * ct / st
+        ey = ay
+        if ti.static(not ix.self_in_force):
+            ey -= _rp(d, ix, "self") * d.xr[rk + _K] * ct / st
         if ti.static(ix.rows or ix.layer):
             acc2 = d.xv[oacc + _ip(d, ix, "n") + k]
             ex += acc2[0]
-            ey += acc2[1] + _rp(d, ix, "self") * _self_extra(d, ix, rk)
+            ey += acc2[1]
+            if ti.static(not ix.self_in_force):
+                ey += _rp(d, ix, "self") * _self_extra(d, ix, rk)
         if ti.static(ix.layer):
             if n_modes > 0:
                 fl = _far_layered(d, ix, rk, b)
@@ -650,23 +671,45 @@ def sc_field(d: ti.template(), ix: ti.template()):
 
 @ti.func
 def _self_extra(d: ti.template(), ix: ti.template(), rk):
-    """``E_y`` of a particle's own images beyond the line's cot term: the layer's (free
-    images at ``2 y + 2 m d`` and the table of the rest at ``dx = 0``, ``Y+ = 2 y``) and the
-    rows' screened term of its image rows."""
+    """``E_y`` of a particle's own images beyond the line's cot term (``self_field``) for
+    the particle in table row ``rk``."""
     y, lam = d.xr[rk + _Y], d.xr[rk + _LAM]
-    ey = 0.0 * y
+    return self_field(d, ix, y, lam) - _cot_term(d, ix, y, lam)
+
+
+@ti.func
+def _cot_term(d: ti.template(), ix: ti.template(), y, lam):
+    """The line's own image field ``-lambda / (4 eps0 h) cot(pi y / h)`` [V/m]."""
+    gap = _rp(d, ix, "gap")
+    return -lam / (4.0 * EPS0 * gap) / ti.tan(ti.math.pi * y / gap)
+
+
+@ti.func
+def self_field(d: ti.template(), ix: ti.template(), y, lam):
+    """``E_y`` [V/m] of a particle's own images at height ``y`` (clamped like the stages')
+    with line charge ``lam``: the line's cot term, the layer's (free images at ``2 y + 2 m d``
+    and the table of the rest at ``dx = 0``, ``Y+ = 2 y``) and the rows' screened term of its
+    image rows. A function of the particle alone, so the engine adds it every step in the
+    force (``ix.self_in_force``) while the pair field may be kept between refreshes."""
+    gap = _rp(d, ix, "gap")
+    ymin = _rp(d, ix, "ymin")
+    yc = ti.min(ti.max(y, ymin), gap - ymin)
+    ey = _cot_term(d, ix, yc, lam)
     if ti.static(ix.layer):
         for m in range(_ip(d, ix, "n_fimg")):
-            yy = 2.0 * y + 2.0 * m * _rp(d, ix, "layer_d")
+            yy = 2.0 * yc + 2.0 * m * _rp(d, ix, "layer_d")
             ey += lam * _aux(d, ix, _ip(d, ix, "o_fimg") + m) / (2.0 * ti.math.pi * EPS0 * yy)
-        ta = _tab2(d, ix, _ip(d, ix, "o_taba"), _ip(d, ix, "nya"), 0.0 * y, 2.0 * y)
+        ta = _tab2(
+            d, ix, d.iprm[ti.static(ix.i_aux)] + _ip(d, ix, "o_taba"), _ip(d, ix, "nya"),
+            0.0 * yc, 2.0 * yc,
+        )  # fmt: skip
         ey += lam * ta[1]
     if ti.static(ix.rows):
         o = _ip(d, ix, "o_rimg")
         q = lam * _rp(d, ix, "row_t")
         for m in range(1, _ip(d, ix, "n_rimg")):
-            dy = y - (_aux(d, ix, o + 3 * m) * y + _aux(d, ix, o + 3 * m + 1))
-            ey += _aux(d, ix, o + 3 * m + 2) * q * _row_pull(d, ix, 0.0 * y, dy) * dy
+            dy = yc - (_aux(d, ix, o + 3 * m) * yc + _aux(d, ix, o + 3 * m + 1))
+            ey += _aux(d, ix, o + 3 * m + 2) * q * _row_pull(d, ix, 0.0 * yc, dy) * dy
     return ey
 
 
@@ -680,30 +723,35 @@ def _far_layered(d: ti.template(), ix: ti.template(), rk, b):
     n_bins = _ip(d, ix, "nb")
     n_sub = _ip(d, ix, "sub")
     n_modes = _ip(d, ix, "modes")
-    om = _ip(d, ix, "o_modes")
-    oy = _ip(d, ix, "o_ytab")
-    ox = _ip(d, ix, "o_xtab")
+    base = d.iprm[ti.static(ix.i_aux)]
+    om = base + _ip(d, ix, "o_modes")
+    oy = base + _ip(d, ix, "o_ytab")
+    ox = base + _ip(d, ix, "o_xtab")
     xi = d.xr[rk + _XI]
     bl = ol + ((b - n_sub - 1 + 2 * n_bins) % n_bins) * m
     br = orr + ((b + n_sub + 1) % n_bins) * m
     gy, wy = _ytab(d, ix, d.xr[rk + _Y])
     gl, wl = _xtab(d, ix, xi)
     gr, wr = _xtab(d, ix, _rp(d, ix, "width") - xi)
+    y0 = oy + gy * 2 * n_modes
+    l0 = ox + gl * n_modes
+    r0 = ox + gr * n_modes
+    s2 = 2 * n_modes
     fx = 0.0 * xi
     fy = 0.0 * xi
     for n in range(n_modes):
-        psi = 0.0 * xi
-        chi = 0.0 * xi
-        el = 0.0 * xi
-        er = 0.0 * xi
-        for q in ti.static(range(4)):
-            k2 = oy + ((gy + q) * n_modes + n) * 2
-            psi += wy[q] * _aux(d, ix, k2)
-            chi += wy[q] * _aux(d, ix, k2 + 1)
-            el += wl[q] * _aux(d, ix, ox + (gl + q) * n_modes + n)
-            er += wr[q] * _aux(d, ix, ox + (gr + q) * n_modes + n)
-        w = _aux(d, ix, om + _MODE_COLS * n + 1)
-        rs = _aux(d, ix, om + _MODE_COLS * n + 3)
+        k2 = y0 + 2 * n
+        psi = (wy[0] * d.aux[k2] + wy[1] * d.aux[k2 + s2] + wy[2] * d.aux[k2 + 2 * s2]
+               + wy[3] * d.aux[k2 + 3 * s2])  # fmt: skip
+        chi = (wy[0] * d.aux[k2 + 1] + wy[1] * d.aux[k2 + s2 + 1] + wy[2] * d.aux[k2 + 2 * s2 + 1]
+               + wy[3] * d.aux[k2 + 3 * s2 + 1])  # fmt: skip
+        nm = n_modes
+        el = (wl[0] * d.aux[l0 + n] + wl[1] * d.aux[l0 + nm + n]
+              + wl[2] * d.aux[l0 + 2 * nm + n] + wl[3] * d.aux[l0 + 3 * nm + n])  # fmt: skip
+        er = (wr[0] * d.aux[r0 + n] + wr[1] * d.aux[r0 + nm + n]
+              + wr[2] * d.aux[r0 + 2 * nm + n] + wr[3] * d.aux[r0 + 3 * nm + n])  # fmt: skip
+        w = d.aux[om + _MODE_COLS * n + 1]
+        rs = d.aux[om + _MODE_COLS * n + 3]
         sl = d.xr[bl + n] * el * rs
         sr = d.xr[br + n] * er * rs
         fx += w * psi * (sl - sr)

@@ -176,10 +176,12 @@ def areas(sim: Any) -> Areas:
 
 
 def limit_mass_per_area(sim: Any, dv: float) -> float | None:
-    """Space-charge limit M/A = sqrt(2 eps0 dV rho_layer / (Q/M)) in kg/m^2 of a uniform layer
-    on the OPC under the bias dV (V): Q/M the mass-weighted mean of the toner, rho_layer the
-    density of a hexagonal layer of the discs, 0.907 (4/3) r rho / D (r the mass-weighted
-    mean radius; 0.6 rho for D = 2 r). None without a depth, or for dV <= 0."""
+    """Space-charge limit M/A in kg/m^2 of a uniform layer on the OPC under the bias dV (V):
+    the layer's centroid at half its thickness M / (2 rho_layer) plus the dielectric OPC's
+    d / kappa, ``(Q/M) M (M / (2 rho_layer) + d / kappa) = eps0 dV`` (without a layer:
+    M/A = sqrt(2 eps0 dV rho_layer / (Q/M))): Q/M the mass-weighted mean of the toner,
+    rho_layer the density of a hexagonal layer of the discs, 0.907 (4/3) r rho / D (r the
+    mass-weighted mean radius; 0.6 rho for D = 2 r). None without a depth, or for dV <= 0."""
     from .strip_field import EPS0
 
     a = areas(sim)
@@ -189,7 +191,11 @@ def limit_mass_per_area(sim: Any, dv: float) -> float | None:
     rho = m / (4.0 / 3.0 * math.pi * sim.particles.radius**3)
     r_mean = float((m * sim.particles.radius).sum() / m.sum())
     rho_layer = HEX_PACKING * 4.0 / 3.0 * r_mean * float((m * rho).sum() / m.sum()) / a.depth_m
-    return math.sqrt(2.0 * EPS0 * dv * rho_layer / float(q.sum() / m.sum()))
+    qm = float(q.sum() / m.sum())
+    pc = sim.scene.forces.electrostatic.photoconductor
+    s = 0.0 if pc is None else float(pc.thickness) / float(pc.relative_permittivity)
+    aa, bb, cc = qm / (2.0 * rho_layer), qm * s, -EPS0 * dv
+    return (-bb + math.sqrt(bb * bb - 4.0 * aa * cc)) / (2.0 * aa)
 
 
 def areal_densities(sim: Any) -> dict[str, Any]:
@@ -212,6 +218,22 @@ def areal_densities(sim: Any) -> dict[str, Any]:
     }
 
 
+def field_report(sim: Any) -> dict[str, Any]:
+    """How the applied field is evaluated: ``closed_form`` is exact (no truncation); a Fourier
+    series (``recurrence``, ``direct``) of ``n_terms`` terms gets its truncation error at the
+    height of the smallest toner radius, where a toner resting on the OPC has its centre
+    (:func:`taichi_dem.latent_image.truncation_error`: the largest ``|E_N - E|`` over one period
+    against the closed form, in V/m and relative to the field's maximum there)."""
+    from . import latent_image as li
+
+    es = sim.scene.forces.electrostatic
+    if es.method == "closed_form":
+        return {"method": "closed_form", "truncation": "none (exact)"}
+    y = float(np.min(sim.particles.radius))
+    err = li.truncation_error(li.profile_of(es), int(es.n_terms), y, float(es.gap))
+    return {"method": es.method, "n_terms": int(es.n_terms), "truncation_at_smallest_radius": err}
+
+
 def development_summary(sim: Any, f: Fates | None = None) -> dict[str, Any]:
     """Counts and masses (kg) of each fate, first landings on the OPC."""
     f = f if f is not None else fates(sim)
@@ -221,6 +243,7 @@ def development_summary(sim: Any, f: Fates | None = None) -> dict[str, Any]:
         for name, key in SUMMARY_KEYS.items()
     }
     out["image_half_width_m"] = es.image_half_width
+    out["field"] = field_report(sim)
     a = areas(sim)
     if a.depth_m is not None:
         out["image_area"]["mass_per_area_kg_m2"] = a.per_area(f.mass_of("developed"), True)

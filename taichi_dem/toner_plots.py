@@ -168,9 +168,9 @@ def plot_waveform(w: Waveform, path: str | PathLike[str], periods: int = 2, dpi:
     ax.axhline(w.mean_V, color="gray", ls=":", lw=1.0, label=f"mean {w.mean_V:g} V")
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_xlim(0.0, periods * period * _US)
-    span = w.v_high_V - w.v_low_V
+    span = abs(w.v_high_V - w.v_low_V) or max(abs(w.v_high_V), 1.0)  # a DC roll: a flat line
     ax.set_ylim(
-        min(w.v_low_V, w.v_high_V) - 0.1 * abs(span), max(w.v_low_V, w.v_high_V) + 0.1 * abs(span)
+        min(w.v_low_V, w.v_high_V, 0.0) - 0.1 * span, max(w.v_low_V, w.v_high_V) + 0.1 * span
     )
     ax.set_xlabel(r"t [$\mu$s]")
     ax.set_ylabel(r"$V_{dev}$ [V]")

@@ -46,12 +46,12 @@ def rel_errors(e: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return np.linalg.norm(e - ref, axis=1) / np.linalg.norm(ref, axis=1)
 
 
-@pytest.mark.parametrize("n_sub,symmetric", [(1, True), (2, True), (3, True), (1, False)])
+@pytest.mark.parametrize("n_sub,symmetric", [(1, True), (2, True), (1, False)])
 def test_near_far_matches_reference(scene, n_sub, symmetric):
     """Near bins exact + the modes for a far bound of 1e-12 K per source (96 at 20 um)
     reproduce the reference field at every one of 700 toner (two layers, flyers, three field
-    periods) to 2e-13 relative per particle (float64; measured 3e-14-5e-14), with 1-3 bins
-    per cut-off and with the near pairs evaluated once per pair (symmetric) or per target."""
+    periods) to 2e-13 relative per particle (float64; measured 3e-14-5e-14), with 1 or 2
+    bins per cut-off and with the near pairs evaluated once per pair (symmetric) or per target."""
     xy, lam, period, ref = scene
     m = sc.modes_for_tolerance(H, 20e-6, 1e-12)
     f = sc.SpaceChargeField(len(lam), H, period, 20e-6, m, n_sub=n_sub, symmetric=symmetric)
@@ -139,7 +139,7 @@ def test_modes_for_tolerance_and_bound():
 
 
 def test_bad_parameters_are_rejected():
-    """Too long a cut-off for the period, n_sub out of 1..4, negative modes, arrays of the
+    """Too long a cut-off for the period, n_sub out of 1..2, negative modes, arrays of the
     wrong size: one clear ValueError each."""
     with pytest.raises(ValueError, match="cutoff_m"):
         sc.SpaceChargeField(10, H, 400e-6, 200e-6, 10)
@@ -148,7 +148,7 @@ def test_bad_parameters_are_rejected():
     with pytest.raises(ValueError, match="n_modes"):
         sc.SpaceChargeField(10, H, 400e-6, 20e-6, -1)
     with pytest.raises(ValueError, match="n_sub"):
-        sc.SpaceChargeField(10, H, 4000e-6, 20e-6, 10, n_sub=5)
+        sc.SpaceChargeField(10, H, 4000e-6, 20e-6, 10, n_sub=3)
     with pytest.raises(ValueError, match="tol"):
         sc.modes_for_tolerance(H, 20e-6, 0.0)
     f = sc.SpaceChargeField(10, H, 400e-6, 20e-6, 10)

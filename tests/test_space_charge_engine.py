@@ -223,7 +223,7 @@ def test_setup_modes_follow_the_tolerance():
         (["forces.space_charge={depth: 8.0e-6, cutoff: 2.0e-4}"],
          r"forces.space_charge.cutoff: got 0.0002 m, too long .* cutoff <= 0.000133333 m"),
         (["forces.space_charge={cutoff: 1.0e-5}"], r"forces.space_charge.depth: missing"),
-        (["forces.space_charge={depth: 8.0e-6, n_sub: 5}"], r"forces.space_charge.n_sub: .*1, 2"),
+        (["forces.space_charge={depth: 8.0e-6, n_sub: 3}"], r"forces.space_charge.n_sub: .*1 or 2"),
         (["forces.space_charge={depth: 8.0e-6, refresh_every: 0}"],
          r"forces.space_charge.refresh_every: .*whole number of steps, 1 to 1000000"),
     ],
@@ -252,10 +252,11 @@ def _field(sim: Simulation) -> np.ndarray:
 
 
 def test_refresh_every_keeps_the_field_of_its_last_evaluation():
-    """refresh_every: 3 evaluates the field in steps 0, 3, 6, ... and keeps it in between:
-    the field applied in steps 6-8 is the one of the positions at the start of step 6, to the
-    bit the field an every-step run evaluates from that state, and within 1e-6 of the rms
-    field of the float64 all-pairs reference (strip_field.field_at_particles; the far
+    """refresh_every: 3 evaluates the pair field in steps 0, 3, 6, ... and keeps it in between
+    (each toner's own image field is the force's, every step): the field kept in steps 6-8 is
+    the one of the positions at the start of step 6, to the bit the field an every-step run
+    evaluates from that state, and within 1e-6 of the rms field of the float64 all-pairs
+    reference less the own images (strip_field.field_at_particles, self_image_field_y; the far
     truncation bound is 1e-4 per source, the measured error ~1e-7); step 9 evaluates anew.
     After set_state the next step evaluates whatever its number (the kept field would be of
     the old positions). Reference: an every-step (refresh_every: 1) simulation loaded with the
@@ -272,6 +273,7 @@ def test_refresh_every_keeps_the_field_of_its_last_evaluation():
     ref = sf.field_at_particles(
         np.stack([k6[:, 0] - d.xmin, k6[:, 1]], 1), lam, sf.StripGeometry(H, d.xmax - d.xmin)
     )
+    ref[:, 1] -= sf.self_image_field_y(k6[:, 1], lam, H)  # the kept field is the pairs'
     rms = np.sqrt((ref**2).sum(1).mean())
     assert np.abs(_field(sim) - ref).max() < 1e-6 * rms
     e6 = _field(sim)

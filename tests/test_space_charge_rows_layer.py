@@ -21,9 +21,11 @@ T_ROW = 6.4e-6  # one diameter of 6.4 um toner
 OPC = "forces.electrostatic.photoconductor={thickness: 2.0e-5, relative_permittivity: 3.0}"
 
 
-def gap_scene(items: str, width: float, extra: tuple[str, ...] = ()) -> list[str]:
+def gap_scene(
+    items: str, width: float, extra: tuple[str, ...] = (), t_row: float = T_ROW
+) -> list[str]:
     """The toner scene with the given particles, no applied field, a periodic box
-    [-width/2, width/2), space charge with rows (depth T_ROW) and drag."""
+    [-width/2, width/2), space charge with rows (depth t_row) and drag."""
     return [
         f"particles=[{{kind: list, material: toner, charge_to_mass: 0.02, items: [{items}]}}]",
         "forces.electrostatic.v_charge=0.0",
@@ -34,7 +36,7 @@ def gap_scene(items: str, width: float, extra: tuple[str, ...] = ()) -> list[str
         "simulation.seed=null",
         f"domain.xmin={-width / 2}",
         f"domain.xmax={width / 2}",
-        f"forces.space_charge={{depth: {T_ROW}}}",
+        f"forces.space_charge={{depth: {t_row}}}",
         DRAG,
         *extra,
     ]
@@ -86,7 +88,44 @@ def test_pair_forces_of_rows_equal_the_reference(layer):
     print(f"\nrows, layer {layer}: worst relative error {worst:.1e}")
 
 
-@pytest.mark.parametrize("layer", [False, True])
+@pytest.mark.slow  # compiles the engine with rows (a minute)
+@pytest.mark.parametrize("t_row", [T_ROW, 10 * T_ROW])
+def test_engine_rows_match_the_point_charge_image_series(t_row):
+    """The engine's force on two toner as rows of point charges between the grounded plates,
+    for a row spacing of one diameter (6.4 um) and of ten, against the 3D point charges
+    themselves: copies along z at the spacing within 9 h, images +-y0 + 2 n h
+    (test_point_rows.conductor_rows, Richardson-extrapolated; the particle's own images and
+    the other's row, minimum-image distance across the seam: the box's next copies are
+    1.6 mm = 8 h away, exp(-8 pi) = 1e-11). From touching to 3 h, at each plate and mid-gap
+    (CASES). Tolerance 1e-4 relative (issue: 1e-4); measured 1e-7 (the far sums' tolerance
+    1e-4 per source and the phi table)."""
+    from test_point_rows import Q as Q_REF
+    from test_point_rows import conductor_rows
+
+    sim = Simulation(TONER, overrides=gap_scene(PAIR, 1.6e-3, t_row=t_row))
+    q = sim.model.charge
+    period = sim.scene.domain.xmax - sim.scene.domain.xmin
+    worst = 0.0
+    for x1, y1, x2, y2 in CASES:
+        x, y = np.array([x1, x2]), np.array([y1, y2])
+        f = applied_force(sim, x, y)
+        for i, j in ((0, 1), (1, 0)):
+            dx = (x[j] - x[i] + period / 2) % period - period / 2
+            zi, zj = (0.0, y[i]), (dx, y[j])
+            e = (
+                q[i] * conductor_rows(zi, zi, t_row) + q[j] * conductor_rows(zi, zj, t_row)
+            ) / Q_REF
+            ref = q[i] * e
+            err = np.abs(f[i] - ref).max() / np.abs(ref).max()
+            worst = max(worst, err)
+            assert err < 1e-4, (t_row, x1, y1, x2, y2, i, f[i], ref)
+    print(
+        f"\nrows T = {t_row * 1e6:.1f} um against the point charges: worst relative error "
+        f"{worst:.1e}"
+    )
+
+
+@pytest.mark.parametrize("layer", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_image_force_of_one_row(layer):
     """One 4 um toner (a row, T = 6.4 um) at heights from touching the OPC to touching the
     roll: the force equals the reference's own-image field (the row's images: line plus

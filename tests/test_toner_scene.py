@@ -180,6 +180,11 @@ def test_toner_cli_writes_every_output(tmp_path):
     for k in ("image_area", "fog", "in_flight", "on_roll", "lost", "first_landing"):
         assert k in dev
     assert dev["in_flight"]["count"] + dev["on_roll"]["count"] == 45
+    # the paper's 50 terms at the smallest radius (2.5 um): 14 % off near the image edge
+    # against the closed form (test_latent_image.test_truncation_error_and_terms_needed)
+    trunc = dev["field"]["truncation_at_smallest_radius"]
+    assert dev["field"]["n_terms"] == 50 and trunc["y_m"] == pytest.approx(2.5e-6)
+    assert trunc["rel_error"] == pytest.approx(0.136, abs=0.002)
 
 
 def test_periodic_width_must_be_whole_field_periods():

@@ -230,7 +230,7 @@ class DragConfig:
     )
 
 
-_sub_bins = Range(lo=1, hi=4, text="must be 1, 2, 3 or 4")
+_sub_bins = Range(lo=1, hi=2, text="must be 1 or 2")
 _open_fraction = Range(lo=0, hi=1, lo_open=True, hi_open=True, text="must be in (0, 1)")
 _refresh_steps = Range(lo=1, hi=1_000_000, text="must be a whole number of steps, 1 to 1000000")
 
@@ -311,7 +311,7 @@ class SpaceChargeConfig:
     )
     n_sub: int = field(
         default=1,
-        metadata=_meta("bins per cut-off (1-4)", "", _sub_bins, applies=_SC_ON),
+        metadata=_meta("bins per cut-off (1 or 2)", "", _sub_bins, applies=_SC_ON),
     )
     image_force: bool = field(
         default=True,

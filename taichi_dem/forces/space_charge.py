@@ -27,7 +27,7 @@ from .. import layered_strip as ls
 from .. import space_charge as sc
 from ..arrays import CHARGE
 from ..flags import F_FIELD_GO, F_FIELD_STALE
-from ..space_charge_stages import sc_stages
+from ..space_charge_stages import sc_stages, self_field
 from .base import BodyForce
 
 
@@ -152,6 +152,7 @@ class SpaceCharge(BodyForce):
             F_FIELD_GO,
             rows="rows" in parts,
             layer="layer" in parts,
+            self_in_force=True,
             **{f"p_{k}": v for k, v in reals.items()},
             **{f"i_{k}": v for k, v in ints.items()},
         )
@@ -192,9 +193,10 @@ class SpaceCharge(BodyForce):
 
     @ti.func
     def prepare(self, d: ti.template(), step, time):
-        """E_sc at every particle into d.fcache: bin sort, tabulation, far sums (F1) or (L4),
-        near pairs (N1) with the rows' screened term (R3) and the layer's correction, the own
-        images and the far part at each target; in the steps that are a multiple of
+        """The pair field at every particle into d.fcache: bin sort, tabulation, far sums (F1)
+        or (L4), near pairs (N1) with the rows' screened term (R3) and the layer's correction,
+        and the far part at each target (the own images are the force's, every step); in the
+        steps that are a multiple of
         refresh_every K, or the first after set_state (flag F_FIELD_STALE), else the field of
         the last evaluation is kept (multiple time stepping: the force lags by up to K - 1
         steps)."""
@@ -208,8 +210,13 @@ class SpaceCharge(BodyForce):
 
     @ti.func
     def force(self, d: ti.template(), i, k, p, time):
-        """q E_sc in N (the charge q in qmat[i]; E_sc from prepare)."""
-        return d.qmat[i][ti.static(CHARGE)] * d.fcache[i]
+        """q E_sc in N: the pair field from prepare (kept between refreshes) plus the
+        particle's own image field at its present height, every step (the image force of a
+        toner nearing a plate changes fastest); the charge q in qmat[i]."""
+        q = d.qmat[i][ti.static(CHARGE)]
+        lam = q * d.prm[ti.static(self.L.p_sc_inv_depth)]
+        e_self = d.prm[ti.static(self.L.p_sc_self)] * self_field(d, self.ix, k[1], lam)
+        return q * (d.fcache[i] + ti.Vector([0.0 * e_self, e_self]))
 
 
 def variant_of(scene: Any) -> str:

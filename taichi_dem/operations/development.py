@@ -12,6 +12,7 @@ high level; without a depth it draws counts. A resumed run keeps the rows up to 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -113,8 +114,9 @@ def plot_development(rows: list[list[str]], limits: dict[str, Any], sim: Any, pa
     w = sim.waveform
     period = w.period_s * 1e6
     switch = (w.duty if w.high_first else 1.0 - w.duty) * period
+    dc = w.v_high_V == w.v_low_V or w.duty in (0.0, 1.0)
     k = 0
-    while k * period < t[-1]:  # shade the v_high parts of the roll voltage
+    while not dc and k * period < t[-1]:  # shade the v_high parts of the roll voltage
         lo = k * period if w.high_first else k * period + switch
         hi = k * period + switch if w.high_first else (k + 1) * period
         ax.axvspan(lo, min(hi, t[-1]), color="0.92", lw=0)
@@ -124,10 +126,18 @@ def plot_development(rows: list[list[str]], limits: dict[str, Any], sim: Any, pa
         fog = [float(r[col["fog_kg_m2"]]) * MG_CM2 for r in rows]
         ax.plot(t, dev, color="C0", lw=1.5, label="developed (image areas)")
         ax.plot(t, fog, color="C3", lw=1.2, ls="--", label="fog (non-image OPC)")
-        for key, style, what in (
-            ("limit_mean_bias_kg_m2", ":", f"limit at the mean bias {w.mean_V:g} V"),
-            ("limit_v_high_kg_m2", "-.", f"limit at v_high {w.v_high_V:g} V"),
-        ):
+        marks = [
+            ("limit_v_high_kg_m2", "-.", f"limit of a uniform layer at v_high {w.v_high_V:g} V")
+        ]
+        if dc:
+            bias = w.mean_V
+            marks = [
+                ("limit_mean_bias_kg_m2", "-.", f"limit of a uniform layer at {bias:g} V (DC)")
+            ]
+        else:
+            mean = f"limit of a uniform layer at the mean bias {w.mean_V:g} V"
+            marks.insert(0, ("limit_mean_bias_kg_m2", ":", mean))
+        for key, style, what in marks:
             v = limits.get(key)
             if v is not None:
                 ax.axhline(v * MG_CM2, color="k", ls=style, lw=1.0, label=what)
@@ -138,7 +148,7 @@ def plot_development(rows: list[list[str]], limits: dict[str, Any], sim: Any, pa
         ax.plot(t, [int(r[col["fog_count"]]) for r in rows], ls="--", label="fog (count)")
         ax.set_ylabel("toner (no forces.space_charge.depth: no mass per area)")
     ax.set_xlim(0.0, t[-1])
-    ax.set_xlabel(r"t [$\mu$s]  (shaded: roll at v_high)")
+    ax.set_xlabel(r"t [$\mu$s]" + ("  (DC roll)" if dc else "  (shaded: roll at v_high)"))
     sc = sim.scene.forces.space_charge
     state = "space charge off"
     if sc is not None and sc.enabled:
@@ -161,42 +171,80 @@ def _mean(values: Any) -> float:
 
 def write_areas(lims: list[Any], sim: Any, out: Path) -> None:
     """development_areas.csv and .png: the developed mass per area of each image area of the
-    latent image against its width, with its limit (taichi_dem.development_limits)."""
+    latent image against its width, with its limit (taichi_dem.development_limits) and the
+    counting error of the mass per area, M/A / sqrt(n) for n developed toner."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     from ..latent_image import INCH_M
 
     li = sim.scene.forces.electrostatic.latent_image
-    dpi = float(li.dpi) if li is not None else 600.0
+    dpi = float(li.dpi) if li is not None and li.dpi is not None else 600.0
     px = INCH_M / dpi
-    lines = ["area,start_m,end_m,width_m,width_px,developed,developed_mg_cm2,layer_top_m,"
-             "drive_V_m,total_V_m,layer_cancels,on_roll,roll_detachable,limit"]  # fmt: skip
+    solid = None
+    if li is not None and li.kind == "lines" and li.solid_width:
+        solid = len(lims) - 1  # lines_layout puts the solid area last
+
+    def name(lim: Any) -> str:
+        if lim.area == solid:
+            return "solid"
+        return f"{lim.width_m / px:.3g} px" if li is not None and li.kind == "lines" else ""
+
+    def count_error(lim: Any) -> float | None:
+        if lim.developed_kg_m2 is None or lim.developed == 0:
+            return None
+        return lim.developed_kg_m2 * MG_CM2 / math.sqrt(lim.developed)
+
+    lines = ["area,start_m,end_m,width_m,width_px,developed,developed_mg_cm2,"
+             "count_error_mg_cm2,layer_top_m,drive_V_m,total_V_m,layer_cancels,on_roll,"
+             "roll_detachable,limit"]  # fmt: skip
     for lim in lims:
         mg = "" if lim.developed_kg_m2 is None else f"{lim.developed_kg_m2 * MG_CM2:.6g}"
+        err = count_error(lim)
         lines.append(
             f"{lim.area},{lim.start_m:.9g},{lim.end_m:.9g},{lim.width_m:.9g},"
-            f"{lim.width_m / px:.4g},{lim.developed},{mg},{lim.layer_top_m:.6g},"
+            f"{lim.width_m / px:.4g},{lim.developed},{mg},"
+            f"{'' if err is None else f'{err:.3g}'},{lim.layer_top_m:.6g},"
             f"{lim.drive_V_m:.6g},{lim.total_V_m:.6g},{lim.layer_cancels:.6g},{lim.on_roll},"
             f"{lim.roll_detachable},{lim.limit}"
         )
     (out / "development_areas.csv").write_text("\n".join(lines) + "\n")
     if any(lim.developed_kg_m2 is None for lim in lims):
         return
-    fig = Figure(figsize=(6.0, 4.0))
+    fig = Figure(figsize=(6.4, 4.2))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     w = [lim.width_m * 1e6 for lim in lims]
     m = [lim.developed_kg_m2 * MG_CM2 for lim in lims]
-    ax.plot(w, m, "o-", color="C0")
-    for lim, wx, my in zip(lims, w, m):
-        ax.annotate(f"{lim.width_m / px:.3g} px\n({lim.limit})", (wx, my), fontsize=7,
-                    textcoords="offset points", xytext=(4, 4))  # fmt: skip
+    e = [count_error(lim) or 0.0 for lim in lims]
+    ax.errorbar(w, m, yerr=e, fmt="o-", color="C0", capsize=3, lw=1.2,
+                label=r"developed (error bars: counting, $M/A/\sqrt{n}$)")  # fmt: skip
+    sup = toner.areal_densities(sim).get("supply_kg_m2")
+    if sup is not None:
+        ax.axhline(sup * MG_CM2, color="0.4", ls="--", lw=1.0,
+                   label=f"supply on the roll, {sup * MG_CM2:.3g} mg/cm$^2$")  # fmt: skip
+    crowded = False
+    for i, (lim, wx, my, ey) in enumerate(zip(lims, w, m, e)):
+        text = f"{name(lim)}\n{lim.developed} toner\n{lim.limit}".lstrip("\n")
+        if i > 0 and wx / w[i - 1] < 1.6:  # too close to the previous point: to the right
+            crowded = True
+            ax.annotate(text, (wx, my), fontsize=7, ha="left", va="center",
+                        textcoords="offset points", xytext=(8, 0))  # fmt: skip
+        else:
+            ax.annotate(text, (wx, my + ey), fontsize=7, ha="center", va="bottom",
+                        textcoords="offset points", xytext=(0, 3))  # fmt: skip
     ax.set_xscale("log")
-    ax.set_xlabel(rf"width of the image area [$\mu$m] (1 px = {px * 1e6:.2f} $\mu$m, "
+    ax.set_xticks(w)
+    ax.set_xticklabels([f"{wx:.0f}" for wx in w], fontsize=8)
+    ax.minorticks_off()
+    ax.set_xlim(min(w) / 1.3, max(w) * (2.0 if crowded else 1.3))
+    ax.set_xlabel(rf"width of the image area [$\mu$m] (1 px = {px * 1e6:.2f} $\mu$m at "
                   rf"{dpi:g} dpi)")  # fmt: skip
     ax.set_ylabel(r"developed mass per area [mg/cm$^2$]")
-    ax.set_ylim(bottom=0.0)
-    ax.set_title(f"{sim.scene.name}: developed mass per area against width at t = "
-                 rf"{sim.time * 1e6:.0f} $\mu$s", fontsize=9)  # fmt: skip
+    top = max([a + b for a, b in zip(m, e)] + [sup * MG_CM2 if sup is not None else 0.0])
+    ax.set_ylim(0.0, 1.3 * top if top > 0 else 1.0)
+    ax.legend(loc="lower left", fontsize=7)
+    ax.set_title(f"{sim.scene.name}: developed mass per area against width, t = "
+                 rf"{sim.time * 1e6:.0f} $\mu$s" "\n(label: developed toner and what limits "
+                 "development there)", fontsize=9)  # fmt: skip
     fig.savefig(out / "development_areas.png", dpi=150, bbox_inches="tight")

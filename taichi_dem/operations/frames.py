@@ -34,12 +34,19 @@ def scene_view(sim: Any, width: int) -> SceneView:
     bands = []
     es = s.forces.electrostatic
     if es is not None:
-        b, two_l = es.image_half_width, 2.0 * es.half_period
-        # one band per field period inside the box (the image pattern repeats every 2 L)
-        for k in range(math.ceil((xlo - b) / two_l), math.floor((xhi + b) / two_l) + 1):
-            c = k * two_l
-            label = "image area" if k == 0 else ""
-            bands.append(Band(max(c - b, xlo), min(c + b, xhi), 0.0, (240, 200, 40), label))
+        from ..latent_image import profile_of
+
+        # each image area of the OPC profile (the paper's |x| < b or the latent image's), once
+        # per field period inside the box (the pattern repeats every 2 L)
+        prof = profile_of(es)
+        two_l = prof.period_m
+        for i, (a, b) in enumerate(prof.areas_m):
+            for k in range(math.floor((xlo - b) / two_l), math.ceil((xhi - a) / two_l) + 1):
+                lo, hi = a + k * two_l, b + k * two_l
+                if hi <= xlo or lo >= xhi:
+                    continue
+                label = "image area" if (k == 0 and i == 0) else ""
+                bands.append(Band(max(lo, xlo), min(hi, xhi), 0.0, (240, 200, 40), label))
     pad = 0.02 * (xhi - xlo)
     return SceneView(
         xmin_m=xlo if s.domain.periodic_x else xlo - pad,
