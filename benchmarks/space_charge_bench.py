@@ -4,13 +4,17 @@
     python benchmarks/space_charge_bench.py --only-scene        # the scene table alone
     python benchmarks/space_charge_bench.py --sizes 1000 --threads 2 --precision float32
 
-Scene table (first): configs/toner_space_charge.yaml (the paper's gap and waveform, a supply
-of about 5 rows on the roll, adhesion, drag, space charge) with N toner over round(N / 300)
-field periods (the scene's 300 toner per 400 um), stepped by the engine: particle-steps per
+Scene table (first): configs/toner_space_charge.yaml (the paper's gap, 200 um solid image
+areas, the dielectric OPC, a DC bias, a supply of about 10 rows on the roll, adhesion, drag,
+space charge as rows of point charges) with N toner over round(N / 600) field periods (the
+scene's 600 toner per 400 um), stepped by the engine: particle-steps per
 second, space charge off (forces.space_charge.enabled: false: same scene, the force not
 compiled) and on with the field evaluated every K steps for each --refresh K (default 1 and 2;
 the scene file says 2), median of --repeats timed runs, the variants interleaved, after
-set-up, compilation (first step) and 200 warm-up steps, which are reported apart. Layout
+set-up, compilation (first step) and 200 warm-up steps, which are reported apart; wall clock
+and the process's CPU time (time.process_time: on a shared machine the CPU time is what the
+step costs, the wall clock also counts waiting for a core; the load average is printed before
+and after the table). Layout
 'fused' (one thread, what 'auto' picks on a CPU below 4e4 particles or on one thread) unless
 --mode parallel.
 
@@ -34,6 +38,7 @@ error over the rms field ``max_i |dE_i| / rms|E|``, and ms per evaluation (media
 
 import argparse
 import math
+import os
 import statistics
 import time
 from functools import partial
@@ -45,6 +50,8 @@ from taichi_dem.runtime import init_taichi
 
 H = 200e-6
 DEPTH = 8e-6
+#: toner per 400 um field period in configs/toner_space_charge.yaml
+PER_PERIOD = 600
 
 
 def toner_scene(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, float]:
@@ -231,18 +238,20 @@ def scene_table(args: argparse.Namespace) -> None:
     from taichi_dem import Simulation
 
     base = Path(__file__).resolve().parent.parent / "configs" / "toner_space_charge.yaml"
+    print(f"\nload average (1, 5, 15 min) before the scene table: {os.getloadavg()}")
     print(
         f"\ntoner scene ({base.name}), {args.precision}, layout {args.mode}, "
         f"{args.threads} thread(s): particle-steps/s, median of {args.repeats} (min-max), "
         "the variants' repeats interleaved\n"
     )
     print("| N | box | space charge | set-up s | compile s | steps timed | particle-steps/s | "
-          "us per particle-step |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+          "us per particle-step | CPU us per particle-step |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
     variants: list[int] = [0, *args.refresh]  # 0: off, K: on, evaluated every K steps
     rates: dict[tuple[int, int], float] = {}
+    cpu: dict[tuple[int, int], float] = {}
     for n in args.scene_sizes:
-        periods = max(1, round(n / 300))
+        periods = max(1, round(n / PER_PERIOD))
         half = periods * 200e-6
         steps = max(20, int(2e6 / n))
         sims, setup = {}, {}
@@ -268,28 +277,32 @@ def scene_table(args: argparse.Namespace) -> None:
             sim.advance(200)
             sims[k], setup[k] = sim, (t1 - t0, t2 - t1)
         ts: dict[int, list[float]] = {k: [] for k in variants}
+        tc: dict[int, list[float]] = {k: [] for k in variants}
         for _ in range(args.repeats):
             for k in variants:
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 sims[k].advance(steps)
                 ts[k].append(time.perf_counter() - t)
+                tc[k].append(time.process_time() - c)
         for k in variants:
             rate = [n * steps / x for x in ts[k]]
             med = statistics.median(rate)
             rates[(n, k)] = med
+            per = [1e6 * x / (n * steps) for x in tc[k]]
+            cpu[(n, k)] = statistics.median(per)
             label = "off" if k == 0 else f"on, every {k} step{'s' if k > 1 else ''}"
             print(
                 f"| {n} | {2 * half * 1e3:g} mm | {label} | {setup[k][0]:.1f} | "
                 f"{setup[k][1]:.1f} | {steps} | {med:.3g} ({min(rate):.3g}-{max(rate):.3g}) | "
-                f"{1e6 / med:.3f} |",
+                f"{1e6 / med:.3f} | {cpu[(n, k)]:.3f} ({min(per):.3f}-{max(per):.3f}) |",
                 flush=True,
             )
         del sims
-    print()
+    print(f"\nload average (1, 5, 15 min) after the scene table: {os.getloadavg()}")
     for n in args.scene_sizes:
         for k in args.refresh:
-            print(f"N = {n}: on (every {k}) / off cost ratio "
-                  f"{rates[(n, 0)] / rates[(n, k)]:.2f}")  # fmt: skip
+            print(f"N = {n}: on (every {k}) / off cost ratio {rates[(n, 0)] / rates[(n, k)]:.2f} "
+                  f"(CPU time: {cpu[(n, k)] / cpu[(n, 0)]:.2f})")  # fmt: skip
     sizes = sorted(args.scene_sizes)
     if len(sizes) > 1:
         for k in variants:
@@ -297,7 +310,55 @@ def scene_table(args: argparse.Namespace) -> None:
             per = [1e6 / rates[(n, k)] for n in (a, b)]
             label = "off" if k == 0 else f"on (every {k})"
             print(f"space charge {label}: cost per particle-step grows "
-                  f"{per[1] / per[0]:.2f}x from N = {a} to {b} (1.00: linear)")  # fmt: skip
+                  f"{per[1] / per[0]:.2f}x from N = {a} to {b} (CPU time: "
+                  f"{cpu[(b, k)] / cpu[(a, k)]:.2f}x; 1.00: linear)")  # fmt: skip
+
+
+def refresh_error_table(args: argparse.Namespace) -> None:
+    """The error of a field kept between refreshes, measured in the scene (not estimated): the
+    scene (as the scene table's, all physics on) with the field every step, run for
+    --stale-steps steps into the v_high part (toner lifting off and in flight); then, from a
+    state, the field the engine evaluates j steps later against the one it evaluated at the
+    state (with refresh_every K the force lags by up to K - 1 steps). Columns: the lag j, the
+    rms and largest change over all toner and over the toner moving faster than 1 m/s, in
+    units of the rms field."""
+    from pathlib import Path
+
+    from taichi_dem import Simulation
+
+    base = Path(__file__).resolve().parent.parent / "configs" / "toner_space_charge.yaml"
+    n = args.stale_scene_n
+    periods = max(1, round(n / PER_PERIOD))
+    half = periods * 200e-6
+    over = [
+        f"particles.0.count={n}", f"domain.xmin={-half}", f"domain.xmax={half}",
+        f"particles.0.x_range=[{-half}, {half}]", f"simulation.precision={args.precision}",
+        "forces.space_charge.refresh_every=1",
+    ]  # fmt: skip
+    sim = Simulation(base, overrides=over, threads=args.threads)
+    sim.advance(args.stale_steps)
+    print(f"\nfield kept j steps against the one evaluated then ({base.name}, N = {n}, after "
+          f"{args.stale_steps} steps = {args.stale_steps * sim.scene.simulation.dt * 1e6:g} us, "
+          "the field every step)\n")  # fmt: skip
+    print("| lag j (refresh_every K = j + 1) | rms dE / rms E | max dE / rms E | moving toner: "
+          "rms dE / rms E | max dE / rms E |")  # fmt: skip
+    print("|---|---|---|---|---|")
+    state = sim.save_state()
+    v = np.hypot(*sim.kinematics()[:, 2:4].T)
+    sim.advance(1)  # the field evaluated from the state
+    e0 = sim.st.fcache.to_numpy().astype(np.float64)
+    moving = v > 1.0
+    rms = math.sqrt(float(np.mean(np.sum(e0**2, axis=1))))
+    for lag in (1, 3, 7):
+        sim.load_state(state)
+        sim.advance(lag + 1)  # the field of step t0 + lag (evaluated at its start)
+        e = sim.st.fcache.to_numpy().astype(np.float64)
+        de = np.hypot(*(e - e0).T)
+        mv = de[moving] if moving.any() else np.zeros(1)
+        print(f"| {lag} (K = {lag + 1}) | {math.sqrt(float(np.mean(de**2))) / rms:.1e} | "
+              f"{de.max() / rms:.1e} | {math.sqrt(float(np.mean(mv**2))) / rms:.1e} | "
+              f"{mv.max() / rms:.1e} |", flush=True)  # fmt: skip
+    print(f"\n({int(moving.sum())} of {n} toner faster than 1 m/s)")
 
 
 def main() -> None:
@@ -316,9 +377,15 @@ def main() -> None:
         "--refresh", type=int, nargs="+", default=[1, 2], help="refresh_every K of the 'on' rows"
     )
     ap.add_argument("--only-scene", action="store_true", help="the scene table alone")
+    ap.add_argument("--stale-scene-n", type=int, default=10000,
+                    help="N of the refresh-error table (0: skip)")  # fmt: skip
+    ap.add_argument("--stale-steps", type=int, default=3000,
+                    help="steps before the refresh-error table's state")  # fmt: skip
     args = ap.parse_args()
     init_taichi("cpu", args.precision, threads=args.threads)
     scene_table(args)
+    if args.stale_scene_n:
+        refresh_error_table(args)
     if args.only_scene:
         return
     error_cost_table(args)
