@@ -94,11 +94,13 @@ def test_engine_rows_match_the_point_charge_image_series(t_row):
     """The engine's force on two toner as rows of point charges between the grounded plates,
     for a row spacing of one diameter (6.4 um) and of ten, against the 3D point charges
     themselves: copies along z at the spacing within 9 h, images +-y0 + 2 n h
-    (test_point_rows.conductor_rows, Richardson-extrapolated; the particle's own images and
-    the other's row, minimum-image distance across the seam: the box's next copies are
-    1.6 mm = 8 h away, exp(-8 pi) = 1e-11). From touching to 3 h, at each plate and mid-gap
-    (CASES). Tolerance 1e-4 relative (issue: 1e-4); measured 1e-7 (the far sums' tolerance
-    1e-4 per source and the phi table)."""
+    (test_point_rows.conductor_rows, Richardson-extrapolated): the particle's own row and the
+    other's, each with the box's copies at -P, 0, +P (P = 1.6 mm = 8 h; at 3 h the next copy,
+    5 h away, still adds 2e-3 of the field; the ones beyond add exp(-8 pi) of it). From
+    touching to 3 h, at each plate and mid-gap (CASES). Tolerance 1e-4 relative (issue:
+    1e-4); measured 6.3e-6 (T = 6.4 um) and 9.3e-5 (T = 64 um): forces.space_charge.tolerance
+    1e-4 bounds both the far sums per source and where the screened term phi is cut
+    (reach_u(1e-4) T = 1.81 T)."""
     from test_point_rows import Q as Q_REF
     from test_point_rows import conductor_rows
 
@@ -111,10 +113,15 @@ def test_engine_rows_match_the_point_charge_image_series(t_row):
         f = applied_force(sim, x, y)
         for i, j in ((0, 1), (1, 0)):
             dx = (x[j] - x[i] + period / 2) % period - period / 2
-            zi, zj = (0.0, y[i]), (dx, y[j])
+            zi = (0.0, y[i])
             e = (
-                q[i] * conductor_rows(zi, zi, t_row) + q[j] * conductor_rows(zi, zj, t_row)
-            ) / Q_REF
+                sum(
+                    q[i] * conductor_rows(zi, (m * period, y[i]), t_row)
+                    + q[j] * conductor_rows(zi, (dx + m * period, y[j]), t_row)
+                    for m in (-1, 0, 1)
+                )
+                / Q_REF
+            )
             ref = q[i] * e
             err = np.abs(f[i] - ref).max() / np.abs(ref).max()
             worst = max(worst, err)
