@@ -38,7 +38,17 @@ TARGETS: dict[str, list[str]] = {
 #: the block of benchmarks/targets.py's tables (docs/performance/README.md) and their order
 TARGETS_BEGIN, TARGETS_END = "<!-- targets:begin -->", "<!-- targets:end -->"
 TARGETS_PAGE = "docs/performance/README.md"
-TARGETS_ORDER = ["beds", "ratios", "scaling", "float32", "fixed", "copy", "ceiling", "e2e"]
+TARGETS_ORDER = [
+    "beds",
+    "ratios",
+    "scaling",
+    "float32",
+    "fixed",
+    "layout",
+    "copy",
+    "ceiling",
+    "e2e",
+]
 
 
 def block(text: str, where: str = "README.md", begin: str = BEGIN, end: str = END) -> str:

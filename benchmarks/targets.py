@@ -51,6 +51,11 @@ from stepping. Parts (``--only`` picks some; all by default):
     the intercept a is the cost of a step with no particles (target < 50 us), b the cost per
     particle. The smallest bed's own time per step is an upper bound on a.
 
+``layout``
+    The measured rule of ``simulation.mode: auto``: at every tiny and bed size, fused on 1
+    thread against parallel on all cores (rows of the other parts reused), which is faster,
+    what ``auto`` picks there, and the size where the two cross (interpolated in log N).
+
 ``e2e``
     End to end: ``python -m taichi_dem configs/packing.yaml --out TMP --quiet`` (its default
     outputs: 111 PNG frames and the MP4, 551 time-series rows, the final state and
@@ -106,7 +111,7 @@ from traffic import ceiling  # noqa: E402
 
 from taichi_dem.timing import Timing  # noqa: E402
 
-PARTS = ("beds", "float32", "fixed", "e2e")
+PARTS = ("beds", "float32", "fixed", "layout", "e2e")
 DEFAULT_SIZES = (10_000, 100_000, 1_000_000)
 DEFAULT_TINY = (100, 300, 1_000)
 LAMMPS_STYLE = "gran/hertz/history"
@@ -358,6 +363,74 @@ class Ours:
 def cpu_configs(cores: int) -> list[tuple[str, int]]:
     """(layout, threads) of the bed rows on CPUs: fused 1, parallel 1, 2, ... all cores."""
     return [("fused", 1), *[("parallel", k) for k in thread_counts(cores)]]
+
+
+def crossover(points: list[tuple[int, float]]) -> float | None:
+    """The particle count where the ratio parallel / fused crosses 1, interpolated in log N
+    between the measured sizes on either side of the first crossing from below (points:
+    (N, ratio) in increasing N); None when it never crosses."""
+    for (n0, r0), (n1, r1) in zip(points, points[1:]):
+        if r0 < 1.0 <= r1:
+            f = np.log(r0) / (np.log(r0) - np.log(r1))
+            return float(np.exp(np.log(n0) + f * (np.log(n1) - np.log(n0))))
+    return None
+
+
+def layout_part(ours: Ours, sizes: list[int], tiny_steps: int, cores: int) -> Table:
+    """Which layout is faster at each size on all cores, against what ``mode: auto`` picks."""
+    from taichi_dem.simulation import PARALLEL_FROM, auto_layout
+
+    t = Table(
+        "layout",
+        f"mode: auto against the measured rule ({cores} threads)",
+        [
+            "particles",
+            "fused 1T (M/s)",
+            f"parallel {cores}T (M/s)",
+            "parallel / fused",
+            "faster",
+            "auto picks",
+            "agree",
+        ],
+        live=False,
+    )
+    points: list[tuple[int, float]] = []
+    for n in sorted(sizes):
+        window = float(n * tiny_steps) if n * tiny_steps < ours.window else None
+        rows = [ours.row(n, "float64", "fused", 1, window=window)]
+        rows.append(ours.row(n, "float64", "parallel", cores, window=window))
+        f, p = (r.get("rate_median") for r in rows)
+        q = ratio(p, f)
+        pick = auto_layout("cpu", n, cores)
+        faster = None if q is None else ("parallel" if q > 1.0 else "fused")
+        if q is not None:
+            points.append((n, q))
+        t.add(
+            [
+                f"{n:,}",
+                _rate_cell(rows[0]),
+                _rate_cell(rows[1]),
+                _fmt(q, "{:.2f}"),
+                faster or "-",
+                pick,
+                "-" if faster is None else ("yes" if faster == pick else "NO"),
+            ],
+            {"particles": n, "fused": f, "parallel": p, "ratio": q, "faster": faster,
+             "auto": pick},
+        )  # fmt: skip
+    x = crossover(points)
+    for d in t.data:
+        d.update(crossover=x, parallel_from=PARALLEL_FROM)
+    t.note(
+        f"The measured rule: on {cores} threads the parallel layout is faster from about "
+        + (f"{x:,.0f} particles" if x is not None else "(no crossing among these sizes)")
+        + f" (log-interpolated where parallel / fused crosses 1); `mode: auto` picks parallel "
+        f"from {PARALLEL_FROM:,} particles on 2+ threads (taichi_dem/config/scene.py "
+        "PARALLEL_FROM). Rows reuse the bed and tiny-bed rows of this run where measured; "
+        "the parallel layout's spinning workers lose most of their lead when another "
+        "process takes a core, so the rule is for a machine the run has to itself."
+    )
+    return t
 
 
 # ----------------------------------------------------------------------------- LAMMPS beds
@@ -1224,6 +1297,9 @@ def main() -> None:
         part("float32", lambda: [float32_part(ours, a.sizes)])
     if "fixed" in parts:
         part("fixed", lambda: [fixed_part(ours, a.tiny_sizes, a.tiny_steps, cores)])
+    if "layout" in parts:
+        lay = sorted({*a.tiny_sizes, *a.sizes})
+        part("layout", lambda: [layout_part(ours, lay, a.tiny_steps, cores)])
     if ours.rows and best:
         tables["ceiling"] = stamp(ceiling_table(ours, best), run["load_before"][0], t_start, run)
     if "e2e" in parts:

@@ -153,3 +153,13 @@ def test_targets_block_rewritten_between_its_markers_only():
     assert replace_block(new, render_targets(doc), "p.md", TARGETS_BEGIN, TARGETS_END) == new
     with pytest.raises(SystemExit, match="targets:begin"):
         replace_block(head, "x", "p.md", TARGETS_BEGIN, TARGETS_END)
+
+
+def test_crossover_interpolates_in_log_n():
+    """The layout rule's crossing: ratios 0.5 at 1e3 and 2 at 1e4 are symmetric about 1 in
+    log, so the crossing is at the geometric mean sqrt(1e3 x 1e4) (closed form); a ratio
+    that never crosses from below gives None."""
+    assert T.crossover([(1_000, 0.5), (10_000, 2.0)]) == pytest.approx(10**3.5, rel=1e-12)
+    assert T.crossover([(100, 0.4), (1_000, 0.5), (10_000, 2.0)]) == pytest.approx(10**3.5)
+    assert T.crossover([(100, 1.2), (1_000, 1.5)]) is None
+    assert T.crossover([(100, 0.2)]) is None
