@@ -12,13 +12,15 @@ Every array is a kernel argument (Taichi ndarrays), and every value that does no
 code (dt, voltages, materials, grid, capacities, sizes) is runtime data, so a second simulation
 of the same :class:`~taichi_dem.model.Structure` compiles nothing. Two layouts run the same
 ``@ti.func`` pieces: ``fused`` loops over many steps inside one launch on one thread (small
-scenes, where a launch costs more than a step), ``parallel`` launches one kernel per step whose
-loops run on all threads (large scenes, GPUs); it computes pair forces tile by tile in four
-colours (tiles of one colour never share a partner; on CPUs full-width strips in two colours
-when there are enough of them, see :func:`taichi_dem.partition.strips`), so it needs no
-atomics and sums every force in a fixed order: both layouts are deterministic (bit-identical
-reruns and restarts, whatever the thread count); they differ from each other only in the order
-of the sums (round-off).
+scenes, where a launch costs more than a step), ``parallel`` runs on all threads (large
+scenes, GPUs). On GPUs (and on CPUs for forces with a per-step stage of their own) it launches
+one kernel per step that computes pair forces tile by tile in four colours (tiles of one
+colour never share a partner; full-width strips in two colours when there are enough of
+them, see :func:`taichi_dem.partition.strips`); on CPUs one persistent worker per thread runs
+many steps per launch, the pair pass over index blocks in three colours (blocks of one colour
+never share a partner). Neither needs atomics and each sums every force in a fixed order:
+every layout is deterministic (bit-identical reruns and restarts, whatever the thread count);
+they differ from each other only in the order of the sums (round-off).
 """
 
 import functools
@@ -43,8 +45,13 @@ CPU_CHUNK = 512
 # phase kinds of the parallel layout's schedule on CPUs (schedule.py)
 K_STOP, K_START = 1, 9
 K_CLEAR, K_COUNT, K_PREFIX, K_SCATTER, K_SORT, K_LISTS, K_TILES = 2, 3, 4, 5, 6, 7, 8
-K_PAIRS = 10  # + colour (0-3)
+K_REACH = 10  # the partners' reach in index (the index blocks' size)
+K_BLOCKS = 11  # + colour (0 to BLOCK_COLOURS - 1): the pair pass over index blocks
 K_STEP = 14
+#: colours of index blocks: a block of at least half the reach reaches at most the next two
+BLOCK_COLOURS = 3
+#: words of the sched array the workers keep between phases: the reach, block size and count
+S_REACH, S_BLOCK, S_NBLOCKS = 1, 2, 3
 
 
 class Engine:
@@ -183,34 +190,80 @@ class Engine:
             d.flags[F_STEP_STATUS] = status
 
         # ------------------------------------------- parallel layout on CPUs: workers
-        # The same units as parallel_body and rebuild_body (tiles of a colour, particle and
-        # cell ranges), run by one persistent worker per thread through the schedule of
-        # schedule.py, many steps per launch (bit-identical to the kernel per step).
-        colours = tuple(range(s_colours))
+        # One persistent worker per thread runs many steps per launch through the schedule
+        # of schedule.py: the table build in the units of rebuild_body (cell and particle
+        # ranges), the pair pass over index blocks in three colours (each block walked in
+        # index order, as the fused layout walks all particles: sequential in memory, where
+        # tiles in cell order gather particles from all over the arrays), each particle's
+        # step in contiguous ranges. Deterministic for any thread count (the blocks follow
+        # from the table alone); the sums of a particle's pair forces come in another order
+        # than in the fused layout or the tile colours of the kernel per step (round-off).
 
         @ti.func
         def units_of(d: ti.template(), kind):
             """Units of a phase: up to UNITS (a few per worker) contiguous shares."""
-            count = 1
-            if kind == K_CLEAR or kind == K_SORT:
-                count = part.n_cells(d)
-            elif kind == K_COUNT or kind == K_SCATTER or kind == K_LISTS or kind == K_STEP:
-                count = d.iprm[ti.static(L.i_n)]
-            elif kind >= K_PAIRS:
-                count = part.colour_count(d, kind - K_PAIRS)
+            count = count_of(d, kind)
+            if kind == K_PREFIX or kind == K_TILES:
+                count = 1
             elif kind == K_STOP:
                 count = 0
             return ti.min(count, UNITS)
 
         @ti.func
         def count_of(d: ti.template(), kind):
-            """The items a phase's units share (cells, particles, tiles of a colour)."""
+            """The items a phase's units share (cells, particles, index blocks of a colour)."""
             count = d.iprm[ti.static(L.i_n)]
             if kind == K_CLEAR or kind == K_SORT:
                 count = part.n_cells(d)
-            elif kind >= K_PAIRS and kind < K_STEP:
-                count = part.colour_count(d, kind - K_PAIRS)
+            elif kind >= K_BLOCKS and kind < K_STEP:
+                count = blocks_of(d, kind - K_BLOCKS)
             return count
+
+        @ti.func
+        def blocks_of(d: ti.template(), c):
+            """Index blocks of colour c: blocks c, c + BLOCK_COLOURS, ... of the block count."""
+            k = schedule.read(d, S_NBLOCKS)
+            return ti.max(0, (k - c + BLOCK_COLOURS - 1) // BLOCK_COLOURS)
+
+        @ti.func
+        def reach(d: ti.template(), lo, hi):
+            """The largest j - i of the listed pairs (j > i) of particles lo..hi-1, into
+            sched[S_REACH] (an atomic max, one per unit)."""
+            cap = d.iprm[ti.static(L.i_cap_pairs)]
+            r = 0
+            for i in range(lo, hi):
+                for k in range(d.nbc[i]):
+                    r = ti.max(r, d.nb[part.slot(d, cap, 0, i, k)] - i)
+            ti.atomic_max(d.sched[S_REACH], r)
+
+        @ti.func
+        def size_blocks(d: ti.template()):
+            """Index blocks from the reach R (one thread, once the reach is known): blocks
+            of B >= R / 2 particles (the last one longer), so that the pair pass of a block
+            (particles i of the block and their partners j <= i + R) writes only particles of
+            that block and of the next two; blocks BLOCK_COLOURS apart never meet, and all
+            blocks of one colour run at once. Fewer than BLOCK_COLOURS blocks: one block.
+            The blocks depend on the table only, not on the threads."""
+            n = d.iprm[ti.static(L.i_n)]
+            r = schedule.read(d, S_REACH)
+            b = ti.max(1, (r + 1) // 2)
+            k = n // b
+            if k < BLOCK_COLOURS:
+                k, b = 1, ti.max(n, 1)
+            d.sched[S_BLOCK] = b
+            d.sched[S_NBLOCKS] = k
+
+        @ti.func
+        def pair_block(d: ti.template(), b):
+            """Pair contacts of the particles of index block b, in index order (as fused)."""
+            size = schedule.read(d, S_BLOCK)
+            lo = b * size
+            hi = lo + size
+            if b == schedule.read(d, S_NBLOCKS) - 1:
+                hi = d.iprm[ti.static(L.i_n)]
+            for i in range(lo, hi):
+                if d.nbc[i] > 0:
+                    pairs.particle(d, i)
 
         @ti.func
         def unit(d: ti.template(), kind, u, units, s):
@@ -226,11 +279,11 @@ class Engine:
             if kind == K_STEP:
                 for i in range(lo, hi):
                     integ.step(dl, i, step, s, True)
-            elif kind >= K_PAIRS:
-                for c in ti.static(colours):
-                    if kind == K_PAIRS + c:
-                        for m in range(lo, hi):
-                            part.pair_tile(dl, c, m, pairs.particle)
+            elif kind >= K_BLOCKS:
+                for m in range(lo, hi):
+                    pair_block(dl, kind - K_BLOCKS + BLOCK_COLOURS * m)
+            elif kind == K_REACH:
+                reach(dl, lo, hi)
             elif kind == K_CLEAR:
                 for c_ in range(lo, hi):
                     part.clear_cell(dl, c_)
@@ -255,10 +308,13 @@ class Engine:
         @ti.func
         def start_of(d: ti.template(), s):
             """The first phase of step s of the launch: the table build when due, else the
-            first pair colour; a stop after the last step or at a fault."""
+            reach of the table (the launch's first step: the table may come from elsewhere)
+            or the first block colour; a stop after the last step or at a fault."""
             kind = K_STOP
             if s < d.nsteps and ok(d):
-                kind = K_PAIRS
+                kind = K_BLOCKS
+                if s == 0:
+                    kind = K_REACH
                 if d.flags[F_REBUILD] != 0:
                     kind = K_CLEAR
             return kind
@@ -266,15 +322,19 @@ class Engine:
         @ti.func
         def follow(d: ti.template(), kind, s):
             """The phase after one of kind at step offset s (read once all its units are
-            done): the build stages and the colours in order, then the particles' step; after
-            it, the step is done unless a fault flag is raised (the host then stops)."""
+            done): the build stages, the table's reach, the block colours in order, then the
+            particles' step; after it, the step is done unless a fault flag is raised (the
+            host then stops)."""
             k, s2 = K_STOP, s
             if kind == K_START:  # the launch's first phase (s = -1)
                 s2 = 0
                 k = start_of(d, 0)
             elif kind == K_TILES:
                 if ok(d):
-                    k = K_PAIRS
+                    k = K_REACH
+            elif kind == K_REACH:
+                size_blocks(d)
+                k = K_BLOCKS
             elif kind == K_STEP:
                 d.fvals[V_SKIN_LEFT] = 0.0  # every step checks: none skipped after a switch
                 status = 0  # as parallel_body reports it (the state is the same)
@@ -284,7 +344,7 @@ class Engine:
                     s2 = s + 1
                     k = start_of(d, s2)
                 d.flags[F_STEP_STATUS] = status
-            elif kind == K_PAIRS + s_colours - 1:
+            elif kind == K_BLOCKS + BLOCK_COLOURS - 1:
                 k = K_STEP
             else:
                 k = kind + 1
@@ -298,6 +358,8 @@ class Engine:
             while k != K_STOP and units == 0:
                 k, s2 = follow(d, k, s2)
                 units = units_of(d, k)
+            if k == K_REACH:
+                d.sched[S_REACH] = 0  # the units take their maximum
             schedule.publish(d, p, k, units, s2, d.epoch)
 
         def with_launch(d: Any, nsteps: Any, step0: Any, epoch: Any) -> Any:

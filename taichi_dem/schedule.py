@@ -1,7 +1,7 @@
 """A work schedule for persistent CPU workers: many steps in one launch, every core busy.
 
 One kernel launch runs up to :data:`MAX_STEPS` steps. Its work is a sequence of *phases* (a
-stage of the table build, one colour of the pair pass, the particles' step), each split into
+stage of the table build, one colour of the pair pass's index blocks, the particles' step), each split into
 *units* that do not depend on one another; a phase starts only when every unit of the phase
 before it is done. The kernel's parallel loop starts one *worker* per thread, and each worker
 runs the same loop:
@@ -16,8 +16,8 @@ A worker only ever waits for the next record, which is published as soon as the 
 current phase are done; every one of those units was claimed by a worker that is running it,
 so the schedule cannot deadlock, whatever the thread pool does: a single worker runs every
 phase in order. Which worker runs a unit does not change its result (units of a phase write
-disjoint data, in a fixed order within each), so a run is bit-identical for any number of
-threads, and to the same units run one per kernel launch.
+disjoint data, in a fixed order within each, and the units follow from the state alone), so
+a run is bit-identical for any number of threads.
 
 The records live in the scratch array ``sched`` (int32): ``sched[DONE]`` the steps completed
 in this launch, then one record of :data:`STRIDE` ints (a cache line) per phase: the tag
@@ -30,7 +30,8 @@ import taichi as ti
 
 #: steps one launch may run (the record array holds MAX_STEPS x PHASES_PER_STEP records)
 MAX_STEPS = 1024
-#: phases a step may take: 7 table-build stages, up to 4 pair colours, the particles' step
+#: phases a step may take: 7 table-build stages, the table's reach, 3 colours of index
+#: blocks, the particles' step (engine.py)
 PHASES_PER_STEP = 12
 STRIDE = 16  # ints per record: one 64-byte cache line, so records do not share lines
 DONE = 0

@@ -238,21 +238,38 @@ def _run_path(sim: Simulation, path: str, steps: int) -> None:
         eng.use_graph = eng._graph is not None
 
 
+def _blocks(sim: Simulation) -> int:
+    """The index blocks of the workers' last launch (engine.S_NBLOCKS of the sched array)."""
+    from taichi_dem.engine import S_NBLOCKS
+
+    return int(sim.scratch.arrays["sched"][S_NBLOCKS])
+
+
+def _same(a: tuple, b: tuple) -> None:
+    """Kinematics and pair and wall contacts (indices, normal and tangential force) equal to
+    the bit."""
+    assert np.array_equal(a[0], b[0])
+    for x, y in zip(a[1:3], b[1:3]):
+        for k in ("i", "en", "es"):
+            assert np.array_equal(x[k], y[k])
+
+
 @pytest.mark.slow
 def test_parallel_layout_is_deterministic_and_matches_fused():
-    """The parallel kernel layout (pair forces written tile by tile in four colours without
-    atomics) is deterministic: its CPU paths (persistent workers claiming the tiles of a
-    colour in any order, many steps per launch; a kernel per step through the compute graph)
-    give the same trajectories, contacts and contact history to the bit; and it follows the
-    fused serial layout, which sums the same forces in another order, to round-off (1e-9
-    relative after 3,000 steps of a settling bidisperse bed with pair and wall contacts and
-    rebuilds).
+    """The parallel layout is deterministic and follows the fused one to round-off. On CPUs
+    its workers run the pair pass over index blocks in three colours (all blocks of a colour
+    at once, claimed by any worker); a rerun gives the same trajectories, contacts and
+    contact history to the bit. The kernel per step (the GPUs' path: tiles in four colours)
+    is deterministic too. Each sums a particle's pair forces in another order than the
+    fused layout, which both follow to round-off (1e-9 relative after 3,000 steps of a
+    settling bidisperse bed with pair and wall contacts and rebuilds).
 
-    Reference: the other path (bitwise), the fused layout (round-off)."""
+    Reference: a rerun (bitwise), the fused layout (round-off)."""
     from taichi_dem.beds import bed_particles, bed_scene
 
     runs = []
-    for mode, path in (("fused", ""), ("parallel", "workers"), ("parallel", "graph")):
+    for mode, path in (("fused", ""), ("parallel", "workers"), ("parallel", "workers"),
+                       ("parallel", "graph"), ("parallel", "graph")):  # fmt: skip
         p, width = bed_particles(120, seed=4, small_fraction=0.3)
         s = bed_scene(width, "float64")
         s["simulation"]["mode"] = mode
@@ -262,57 +279,95 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
         if mode == "parallel":
             assert sim.engine.workers  # the CPU default
             _run_path(sim, path, 3000)
+            if path == "workers":
+                assert _blocks(sim) >= 6  # blocks in every colour, two or more each
         else:
             sim.advance(3000)
         runs.append((sim.kinematics(), sim.contacts(), sim.wall_contacts(), sim.rebuilds))
-    (kf, cf, wf, rf), (kp, cp, wp, rp), (kq, cq, wq, rq) = runs
-    assert rf == rp == rq >= 2
-    assert np.array_equal(kp, kq)
-    for a, b in ((cp, cq), (wp, wq)):
-        for k in ("i", "en", "es"):
-            assert np.array_equal(a[k], b[k])
+    (kf, cf, wf, rf), *par = runs
+    assert rf >= 2 and all(r[3] == rf for r in par)
+    _same(par[0], par[1])
+    _same(par[2], par[3])
     assert cf["i"].size > 100 and wf["i"].size > 5
-    np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
-    np.testing.assert_array_equal(cp["i"], cf["i"])
-    np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
+    for kp, cp, _, _ in (par[0], par[2]):
+        np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
+        np.testing.assert_array_equal(cp["i"], cf["i"])
+        np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
+
+
+def test_parallel_workers_with_partners_far_in_index_run_one_block():
+    """Particles numbered in random order (a listed partner can be any index): the reach of
+    the table is nearly N, so the workers' pair pass is one index block (run by one worker,
+    in index order); the run still follows the fused layout to round-off (1e-9 relative
+    after 1,500 steps with rebuilds) and a rerun gives the same bits.
+
+    Reference: the fused layout (round-off), a rerun (bitwise)."""
+    from taichi_dem.beds import bed_particles, bed_scene
+    from taichi_dem.generate import ParticleArrays
+
+    runs = []
+    for mode in ("fused", "parallel", "parallel"):
+        p, width = bed_particles(200, seed=5, small_fraction=0.3)
+        order = np.random.default_rng(0).permutation(p.n)
+        p = ParticleArrays(*(getattr(p, f)[order] for f in p.__dataclass_fields__))
+        s = bed_scene(width, "float64")
+        s["simulation"]["mode"] = mode
+        s["contact"] = {"skin": 0.02}
+        sim = Simulation(s, particles=p)
+        sim.advance(1500)
+        if mode == "parallel":
+            assert sim.engine.workers and _blocks(sim) == 1
+        runs.append((sim.kinematics(), sim.contacts(), sim.wall_contacts(), sim.rebuilds))
+    (kf, cf, _, rf), a, b = runs
+    assert rf >= 1 and a[3] == b[3] == rf
+    _same(a, b)
+    assert cf["i"].size > 150
+    np.testing.assert_allclose(a[0][:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
 
 
 def test_parallel_workers_grow_tables_and_stop_at_faults_like_the_step_kernels():
     """A table overflow inside a workers' launch stops it at the step before, the host grows
-    the table and the run goes on: the result equals the kernel-per-step path's to the bit
-    (and the fused layout's with ample capacity to round-off, as in
-    test_table_overflow_grows_and_redoes_step).
+    the table and the run goes on, as with the kernel per step: the same growths, steps and
+    table (the same pairs in the same slots), and kinematics equal to round-off (the two
+    sum a particle's pair forces in other orders; 1e-9 relative after 400 steps); a rerun
+    of the workers equals it to the bit.
 
-    Reference: the kernel-per-step path of the same layout (bitwise)."""
+    Reference: the kernel-per-step path (tables bitwise, kinematics to round-off), a rerun
+    (bitwise)."""
     out = []
-    for path in ("workers", "graph"):
+    for path in ("workers", "workers", "graph"):
         sim = Simulation(scene(_cluster(), 2e-6, 1, contact={"capacity": 1},
                                simulation={"mode": "parallel"}))  # fmt: skip
         _run_path(sim, path, 400)
         assert sim.growths >= 1
         out.append((sim.save_state(), sim.growths))
-    (a, ga), (b, gb) = out
+    (a, ga), (a2, _), (b, gb) = out
     assert ga == gb and a["step"] == b["step"] == 400
-    for k in ("kin", "nbh", "wlh", "nb", "nbc"):
+    for k in a["arrays"]:
+        assert np.array_equal(a["arrays"][k], a2["arrays"][k]), k
+    for k in ("nb", "nbc"):
         assert np.array_equal(a["arrays"][k], b["arrays"][k]), k
+    np.testing.assert_allclose(a["arrays"]["kin"][:, :2], b["arrays"]["kin"][:, :2],
+                               rtol=1e-9, atol=1e-12)  # fmt: skip
 
 
 @pytest.mark.slow
 def test_parallel_strips_are_deterministic_and_match_fused():
-    """A bed tall enough for the CPU parallel layout's full-width strips (two colours, at least
+    """A bed tall enough for the kernel per step's full-width strips (two colours, at least
     8 strips each, partition.strips) runs deterministically and follows the fused layout to
-    round-off. The strips of a colour are claimed by all threads' workers, so on a
-    multi-core machine they run concurrently: a strip that wrote a partner of another strip of
-    its colour would show as paths that differ. The three CPU paths (workers, a kernel per
-    step through the compute graph, launched directly as on GPUs) give the same state.
+    round-off, in each CPU path: the kernel per step through the compute graph and launched
+    directly as on GPUs give the same state (the strips of a colour run on all threads: a
+    strip that wrote a partner of another strip of its colour would show as paths that
+    differ); the workers (index blocks, many per colour on 12,000 particles, claimed by all
+    threads) give the same state on a rerun.
 
-    Reference: the other paths (bitwise), the fused layout (round-off, 1e-9
+    Reference: the other paths and a rerun (bitwise), the fused layout (round-off, 1e-9
     relative after 400 steps with rebuilds)."""
     from taichi_dem.beds import bed_particles, bed_scene
 
     runs = []
-    for mode, path in (("fused", ""), ("parallel", "workers"), ("parallel", "graph"),
-                       ("parallel", "direct")):  # fmt: skip
+    for mode, path in (("fused", ""), ("parallel", "graph"), ("parallel", "direct"),
+                       ("parallel", "workers"), ("parallel", "workers")):  # fmt: skip
         p, width = bed_particles(12_000, seed=2, small_fraction=0.3)
         s = bed_scene(width, "float64")
         s["simulation"]["mode"] = mode
@@ -322,16 +377,18 @@ def test_parallel_strips_are_deterministic_and_match_fused():
         assert sim.structure.colours == (2 if mode == "parallel" else 4)
         if mode == "parallel":
             _run_path(sim, path, 400)
+            if path == "workers":
+                assert _blocks(sim) >= 30
         else:
             sim.advance(400)
         runs.append((sim.kinematics(), sim.contacts(), sim.rebuilds))
     (kf, cf, rf), *par = runs
-    kp, cp, rp = par[0]
-    for kq, cq, rq in par[1:]:
-        assert rp == rq >= 1
-        assert np.array_equal(kp, kq)
+    assert rf >= 1 and all(r[2] == rf for r in par)
+    for (ka, ca, _), (kb, cb, _) in ((par[0], par[1]), (par[2], par[3])):
+        assert np.array_equal(ka, kb)
         for k in ("i", "en", "es"):
-            assert np.array_equal(cp[k], cq[k])
+            assert np.array_equal(ca[k], cb[k])
     assert cf["i"].size > 5000
-    np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
+    for kp, cp, _ in (par[0], par[2]):
+        np.testing.assert_allclose(kp[:, :2], kf[:, :2], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
