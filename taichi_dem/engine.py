@@ -48,8 +48,12 @@ K_CLEAR, K_COUNT, K_PREFIX, K_SCATTER, K_SORT, K_LISTS, K_TILES = 2, 3, 4, 5, 6,
 K_REACH = 10  # the partners' reach in index (the index blocks' size)
 K_BLOCKS = 11  # + colour (0 to BLOCK_COLOURS - 1): the pair pass over index blocks
 K_STEP = 14
+K_PAIRS = 15  # + colour (0-3): the pair pass over tiles, where index blocks are too few
 #: colours of index blocks: a block of at least half the reach reaches at most the next two
 BLOCK_COLOURS = 3
+#: fewer index blocks than this (partners far apart in index: a periodic domain, particles
+#: numbered at random) and the pair pass runs over tiles in colours instead
+MIN_BLOCKS = 2 * BLOCK_COLOURS
 #: words of the sched array the workers keep between phases: the reach, block size and count
 S_REACH, S_BLOCK, S_NBLOCKS = 1, 2, 3
 
@@ -190,14 +194,17 @@ class Engine:
             d.flags[F_STEP_STATUS] = status
 
         # ------------------------------------------- parallel layout on CPUs: workers
+        colours = tuple(range(s_colours))
         # One persistent worker per thread runs many steps per launch through the schedule
         # of schedule.py: the table build in the units of rebuild_body (cell and particle
         # ranges), the pair pass over index blocks in three colours (each block walked in
         # index order, as the fused layout walks all particles: sequential in memory, where
         # tiles in cell order gather particles from all over the arrays), each particle's
-        # step in contiguous ranges. Deterministic for any thread count (the blocks follow
-        # from the table alone); the sums of a particle's pair forces come in another order
-        # than in the fused layout or the tile colours of the kernel per step (round-off).
+        # step in contiguous ranges; where blocks would be too few (partners far apart in
+        # index), the tiles of parallel_body in colours. Deterministic for any thread count
+        # (the blocks and that choice follow from the table alone); over blocks, the sums
+        # of a particle's pair forces come in another order than in the fused layout or
+        # the tile colours (round-off).
 
         @ti.func
         def units_of(d: ti.template(), kind):
@@ -215,9 +222,19 @@ class Engine:
             count = d.iprm[ti.static(L.i_n)]
             if kind == K_CLEAR or kind == K_SORT:
                 count = part.n_cells(d)
+            elif kind >= K_PAIRS:
+                count = part.colour_count(d, kind - K_PAIRS)
             elif kind >= K_BLOCKS and kind < K_STEP:
                 count = blocks_of(d, kind - K_BLOCKS)
             return count
+
+        @ti.func
+        def first_pairs(d: ti.template()):
+            """The pair pass's first phase: index blocks, or tiles where blocks are few."""
+            k = K_BLOCKS
+            if schedule.read(d, S_NBLOCKS) < MIN_BLOCKS:
+                k = K_PAIRS
+            return k
 
         @ti.func
         def blocks_of(d: ti.template(), c):
@@ -279,6 +296,11 @@ class Engine:
             if kind == K_STEP:
                 for i in range(lo, hi):
                     integ.step(dl, i, step, s, True)
+            elif kind >= K_PAIRS:
+                for c in ti.static(colours):
+                    if kind == K_PAIRS + c:
+                        for m in range(lo, hi):
+                            part.pair_tile(dl, c, m, pairs.particle)
             elif kind >= K_BLOCKS:
                 for m in range(lo, hi):
                     pair_block(dl, kind - K_BLOCKS + BLOCK_COLOURS * m)
@@ -312,9 +334,9 @@ class Engine:
             or the first block colour; a stop after the last step or at a fault."""
             kind = K_STOP
             if s < d.nsteps and ok(d):
-                kind = K_BLOCKS
-                if s == 0:
-                    kind = K_REACH
+                kind = K_REACH
+                if s > 0:
+                    kind = first_pairs(d)
                 if d.flags[F_REBUILD] != 0:
                     kind = K_CLEAR
             return kind
@@ -334,7 +356,7 @@ class Engine:
                     k = K_REACH
             elif kind == K_REACH:
                 size_blocks(d)
-                k = K_BLOCKS
+                k = first_pairs(d)
             elif kind == K_STEP:
                 d.fvals[V_SKIN_LEFT] = 0.0  # every step checks: none skipped after a switch
                 status = 0  # as parallel_body reports it (the state is the same)
@@ -344,7 +366,7 @@ class Engine:
                     s2 = s + 1
                     k = start_of(d, s2)
                 d.flags[F_STEP_STATUS] = status
-            elif kind == K_BLOCKS + BLOCK_COLOURS - 1:
+            elif kind == K_BLOCKS + BLOCK_COLOURS - 1 or kind == K_PAIRS + s_colours - 1:
                 k = K_STEP
             else:
                 k = kind + 1

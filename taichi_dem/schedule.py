@@ -1,7 +1,7 @@
 """A work schedule for persistent CPU workers: many steps in one launch, every core busy.
 
 One kernel launch runs up to :data:`MAX_STEPS` steps. Its work is a sequence of *phases* (a
-stage of the table build, one colour of the pair pass's index blocks, the particles' step), each split into
+stage of the table build, one colour of the pair pass, the particles' step), each split into
 *units* that do not depend on one another; a phase starts only when every unit of the phase
 before it is done. The kernel's parallel loop starts one *worker* per thread, and each worker
 runs the same loop:
@@ -31,8 +31,8 @@ import taichi as ti
 #: steps one launch may run (the record array holds MAX_STEPS x PHASES_PER_STEP records)
 MAX_STEPS = 1024
 #: phases a step may take: 7 table-build stages, the table's reach, 3 colours of index
-#: blocks, the particles' step (engine.py)
-PHASES_PER_STEP = 12
+#: blocks or up to 4 colours of tiles, the particles' step (engine.py)
+PHASES_PER_STEP = 13
 STRIDE = 16  # ints per record: one 64-byte cache line, so records do not share lines
 DONE = 0
 HEADER = STRIDE

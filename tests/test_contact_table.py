@@ -295,18 +295,20 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
         np.testing.assert_allclose(cp["en"], cf["en"], rtol=1e-6)
 
 
-def test_parallel_workers_with_partners_far_in_index_run_one_block():
+def test_parallel_workers_with_partners_far_in_index_use_tiles():
     """Particles numbered in random order (a listed partner can be any index): the reach of
-    the table is nearly N, so the workers' pair pass is one index block (run by one worker,
-    in index order); the run still follows the fused layout to round-off (1e-9 relative
-    after 1,500 steps with rebuilds) and a rerun gives the same bits.
+    the table is nearly N, too few index blocks (engine.MIN_BLOCKS), so the workers run the
+    pair pass over the tiles in colours, as the kernel per step does: the same state to the
+    bit as that path, and the fused layout's to round-off (1e-9 relative after 1,500 steps
+    with rebuilds).
 
-    Reference: the fused layout (round-off), a rerun (bitwise)."""
+    Reference: the kernel-per-step path (bitwise), the fused layout (round-off)."""
     from taichi_dem.beds import bed_particles, bed_scene
+    from taichi_dem.engine import MIN_BLOCKS
     from taichi_dem.generate import ParticleArrays
 
     runs = []
-    for mode in ("fused", "parallel", "parallel"):
+    for mode, path in (("fused", ""), ("parallel", "workers"), ("parallel", "graph")):
         p, width = bed_particles(200, seed=5, small_fraction=0.3)
         order = np.random.default_rng(0).permutation(p.n)
         p = ParticleArrays(*(getattr(p, f)[order] for f in p.__dataclass_fields__))
@@ -314,9 +316,12 @@ def test_parallel_workers_with_partners_far_in_index_run_one_block():
         s["simulation"]["mode"] = mode
         s["contact"] = {"skin": 0.02}
         sim = Simulation(s, particles=p)
-        sim.advance(1500)
         if mode == "parallel":
-            assert sim.engine.workers and _blocks(sim) == 1
+            _run_path(sim, path, 1500)
+            if path == "workers":
+                assert _blocks(sim) < MIN_BLOCKS
+        else:
+            sim.advance(1500)
         runs.append((sim.kinematics(), sim.contacts(), sim.wall_contacts(), sim.rebuilds))
     (kf, cf, _, rf), a, b = runs
     assert rf >= 1 and a[3] == b[3] == rf

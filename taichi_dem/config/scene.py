@@ -29,10 +29,11 @@ _image_width = Range(lo=16, hi=16384, text="must be in [16, 16384] (pixels)")
 
 
 #: particles from which the parallel layout on two or more CPU threads outruns one fused
-#: thread, the rule of ``simulation.mode: auto`` (benchmarks/bench.py beds and interleaved A/B
-#: on 2 cores, 2026-12-15: at 3e4 both 25-26 M particle-steps/s, at 5e4 30.0 against 25.4, at
-#: 1e5 21.0 against 14.9 settled)
-PARALLEL_FROM = 40_000
+#: thread, the rule of ``simulation.mode: auto``: twice the crossing that
+#: ``benchmarks/targets.py`` (its layout table) measured on 2 cores on 2026-12-25 with the
+#: workers' index blocks (parallel / fused 0.73 at 300, 1.01 at 1,000, 1.51 at 1e4, 1.83 at
+#: 1e5 settled particles); see docs/performance/
+PARALLEL_FROM = 2_000
 
 
 @dataclass
@@ -65,7 +66,7 @@ class SimulationConfig:
         default="auto",
         metadata=_meta(
             "kernel layout: 'fused' runs many steps per kernel launch on one thread (small "
-            "scenes), 'parallel' one launch per step with parallel loops (large scenes), "
+            "scenes), 'parallel' runs on all threads (large scenes), "
             f"'auto': parallel on GPUs and on CPUs of 2+ threads from {PARALLEL_FROM:,} "
             "particles, else fused"
         ),
