@@ -223,13 +223,15 @@ def _check(args: argparse.Namespace, scene: Any, est: Any) -> int:
     from .config import scene_warnings
     from .generate import build_particles_and_rng
     from .model import lattice_spacing
-    from .simulation import auto_layout, precision_warnings, scene_box
+    from .simulation import auto_layout, per_step_stage, precision_warnings, scene_box
     from .walls import WallSet
 
     t0 = time.perf_counter()
     pre = preflight.stability(scene)
     sim = scene.simulation
-    mode = sim.mode if sim.mode != "auto" else auto_layout(args.arch, pre.particles, args.threads)
+    mode = sim.mode
+    if mode == "auto":
+        mode = auto_layout(args.arch, pre.particles, args.threads, per_step_stage(scene))
     print(preflight.describe(scene, est, pre, args.arch, mode), file=sys.stderr, flush=True)
     resources.check(scene)  # too large for this machine: exit 4, after the line above
     if sim.dt > pre.dt_limit and not sim.allow_unstable_dt:

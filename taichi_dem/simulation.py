@@ -25,7 +25,7 @@ from . import flags as P
 from . import integrate, partition, tables
 from .checks import check_friction, check_particles
 from .config import SceneConfig, SceneError, load_scene, scene_warnings
-from .config.scene import PARALLEL_FROM
+from .config.scene import PARALLEL_FROM, PARALLEL_FROM_STAGED
 from .contact_counts import COUNT_ARRAYS
 from .engine import Engine, engine_for
 from .generate import ParticleArrays, build_particles_and_rng
@@ -107,13 +107,23 @@ def precision_warnings(scene: SceneConfig, lattice_m: float, r_min: float) -> li
     ]
 
 
-def auto_layout(arch: str, n: int, threads: int | None) -> str:
+def per_step_stage(scene: SceneConfig) -> bool:
+    """Whether a force of the scene has a per-step stage of its own loops (the space
+    charge enabled), which keeps the parallel layout on a kernel launch per step."""
+    sc = scene.forces.space_charge
+    return sc is not None and bool(sc.enabled)
+
+
+def auto_layout(arch: str, n: int, threads: int | None, per_step_stage: bool = False) -> str:
     """The layout of ``simulation.mode: auto``: GPUs need the parallel layout; on CPUs it pays
-    its per-step cost (a launch and a task per loop) only with several threads and enough
-    particles, and on one thread the fused layout is faster at every size."""
+    only with several threads and enough particles (PARALLEL_FROM), and on one thread the
+    fused layout is faster at every size. per_step_stage: the scene has a force with a
+    per-step stage of its own loops (the space charge), which keeps the parallel layout on
+    a kernel launch per step: its rule is PARALLEL_FROM_STAGED."""
     if arch != "cpu":
         return "parallel"
-    return "parallel" if threads_or_cores(threads) >= 2 and n >= PARALLEL_FROM else "fused"
+    start = PARALLEL_FROM_STAGED if per_step_stage else PARALLEL_FROM
+    return "parallel" if threads_or_cores(threads) >= 2 and n >= start else "fused"
 
 
 class Simulation:
@@ -154,7 +164,7 @@ class Simulation:
         check_friction(scene, self.particles, self.walls)
         n = self.particles.n
         if sim.mode == "auto":
-            self.mode = auto_layout(arch, n, threads)
+            self.mode = auto_layout(arch, n, threads, per_step_stage(scene))
         else:
             self.mode = sim.mode
         self.box = scene_box(scene, self.particles, self.walls)

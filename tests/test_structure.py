@@ -55,7 +55,8 @@ def test_second_simulation_of_the_same_structure_compiles_nothing():
 
 def test_auto_layout_picks_parallel_only_with_threads_and_particles_to_share(monkeypatch):
     """``simulation.mode: auto`` follows the rule its schema help states: parallel on GPUs,
-    and on CPUs of 2+ threads from PARALLEL_FROM particles; fused otherwise. threads=None
+    and on CPUs of 2+ threads from PARALLEL_FROM particles (PARALLEL_FROM_STAGED with the
+    space charge); fused otherwise. threads=None
     means all cores, as it does for the runtime (init_taichi), so the machine's core count
     decides then.
 
@@ -71,3 +72,9 @@ def test_auto_layout_picks_parallel_only_with_threads_and_particles_to_share(mon
     assert S.auto_layout("cpu", big, None) == "fused"
     monkeypatch.setattr(os, "cpu_count", lambda: 4)
     assert S.auto_layout("cpu", big, None) == "parallel"
+    # with the space charge (a kernel per step): from PARALLEL_FROM_STAGED
+    staged = S.PARALLEL_FROM_STAGED
+    assert staged > big
+    assert S.auto_layout("cpu", staged - 1, 2, per_step_stage=True) == "fused"
+    assert S.auto_layout("cpu", staged, 2, per_step_stage=True) == "parallel"
+    assert S.auto_layout("vulkan", 10, 1, per_step_stage=True) == "parallel"

@@ -34,6 +34,11 @@ _image_width = Range(lo=16, hi=16384, text="must be in [16, 16384] (pixels)")
 #: workers' index blocks (parallel / fused 0.73 at 300, 1.01 at 1,000, 1.51 at 1e4, 1.83 at
 #: 1e5 settled particles); see docs/performance/
 PARALLEL_FROM = 2_000
+#: the same for scenes whose forces have a per-step stage (the space charge), where the
+#: parallel layout launches a kernel per step (benchmarks/bench.py beds and interleaved A/B
+#: on 2 cores, 2026-12-15, that layout: at 3e4 both 25-26 M particle-steps/s, at 5e4 30.0
+#: against 25.4, at 1e5 21.0 against 14.9 settled)
+PARALLEL_FROM_STAGED = 40_000
 
 
 @dataclass
@@ -68,7 +73,7 @@ class SimulationConfig:
             "kernel layout: 'fused' runs many steps per kernel launch on one thread (small "
             "scenes), 'parallel' runs on all threads (large scenes), "
             f"'auto': parallel on GPUs and on CPUs of 2+ threads from {PARALLEL_FROM:,} "
-            "particles, else fused"
+            f"particles ({PARALLEL_FROM_STAGED:,} with the space charge), else fused"
         ),
     )
     integrator: str = field(
