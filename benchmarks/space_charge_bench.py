@@ -10,7 +10,7 @@ space charge as rows of point charges) with N toner over round(N / 600) field pe
 scene's 600 toner per 400 um), stepped by the engine: particle-steps per
 second, space charge off (forces.space_charge.enabled: false: same scene, the force not
 compiled) and on with the field evaluated every K steps for each --refresh K (default 1 and 2;
-the scene file says 2), median of --repeats timed runs, the variants interleaved, after
+the scene file says 8), median of --repeats timed runs, the variants interleaved, after
 set-up, compilation (first step) and 200 warm-up steps, which are reported apart; wall clock
 and the process's CPU time (time.process_time: on a shared machine the CPU time is what the
 step costs, the wall clock also counts waiting for a core; the load average is printed before

@@ -61,9 +61,10 @@ forces:
     periods: 1
   space_charge:
     depth: 6.4e-6          # m: one disc per mean toner diameter along z
-    refresh_every: 2       # steps: the pair field evaluated every 2nd step and kept in
-    # between (each toner's own image force every step; the error of a kept field is
-    # measured by benchmarks/space_charge_bench.py)
+    refresh_every: 8       # steps: the pair field evaluated every 8th step and kept in
+    # between (each toner's own image force every step); kept 7 steps in this scene at 1e4
+    # toner it is off by 8.7e-4 (rms) and 5.9e-3 (largest) of the rms field, and the step
+    # costs under 2x of space charge off (benchmarks/space_charge_bench.py)
     # defaults: cutoff 20 um, tolerance 1e-4 per far source, image_force: true;
     # enabled: false keeps depth for the masses per area and turns the force off (with
     # refresh_every: null, which belongs to the force)
