@@ -12,6 +12,7 @@ before the minutes placing would take.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -117,6 +118,14 @@ def stability(scene: SceneConfig) -> Preflight:
     p, n = _representatives(scene)
     walls = WallSet.from_scene(scene, list(scene.materials))
     rmax = float(p.radius.max())
+    sc = scene.forces.space_charge
+    if sc is not None and sc.depth is None and sc.supply_mass_per_area is not None:
+        # the depth follows from the whole pour (toner.resolve_depth), placed only later; the
+        # contact stability limit does not depend on it: any valid depth (one diameter) will do
+        scene = copy.deepcopy(scene)
+        copied = scene.forces.space_charge
+        assert copied is not None
+        copied.depth = 2.0 * rmax
     skin = scene.contact.skin * rmax
     box = (
         float((p.x - p.radius).min()),

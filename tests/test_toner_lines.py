@@ -34,6 +34,15 @@ def test_scene_loads_with_its_promises():
     assert s.particles[0].count * s.simulation.n_steps <= 1200 * 50_000
 
 
+def test_check_resolves_the_depth_from_the_supply(capsys):
+    """--check of a scene whose depth comes from supply_mass_per_area: the stability limit is
+    that of the contacts (the depth, known only once the pour is placed, does not enter it),
+    so --check passes and prints the limit (it stopped with "depth is not resolved")."""
+    assert main([str(SCENE), "--check"]) == 0
+    err = capsys.readouterr().err
+    assert "tangential mode" in err and "placed and checked" in err
+
+
 @pytest.mark.slow  # compiles the engine with rows, the layer and the closed-form field
 def test_shortened_lines_scene_writes_mass_per_area_of_each_line(tmp_path):
     """300 toner for 80 us from the CLI: development_areas.csv has one row per line (1, 2, 4,
