@@ -527,7 +527,7 @@ def test_space_charge_keys_with_the_field_disabled():
     )
     ws = scene_warnings(s)
     assert any(
-        w.startswith("forces.space_charge.refresh_every: got 2, which has no effect with "
+        w.startswith("forces.space_charge.refresh_every: got 8, which has no effect with "
                      "forces.space_charge.enabled = false")
         for w in ws
     ), ws  # fmt: skip
