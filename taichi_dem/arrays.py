@@ -32,6 +32,11 @@ class Bundle:
         self.real = real
         self.__dict__.update(arrays)
 
+    def but(self, **values: Any) -> "Bundle":
+        """The same bundle with these attributes added or replaced (local parameter vectors
+        kept in registers, a launch's scalars); a plain Python call at compile time."""
+        return Bundle(**{**self.__dict__, **values})
+
 
 X, Y, VX, VY, W = 0, 1, 2, 3, 4
 FX, FY, TQ = 5, 6, 7

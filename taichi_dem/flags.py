@@ -7,6 +7,8 @@ and what is left of the skin allowance. Each index is named here once; every mod
 or writes a flag imports it from here.
 """
 
+import taichi as ti
+
 # flags (int32)
 F_OVERFLOW = 0  # 1 pair table, 2 wall table
 F_OVERFLOW_PARTICLE = 1
@@ -29,3 +31,10 @@ N_FLAGS = 13
 V_SKIN_LEFT = 7
 
 OVERFLOW_KINDS = {1: "pair", 2: "wall"}
+
+
+@ti.func
+def running(d: ti.template()):
+    """Whether no fault flag is raised (a table overflow or the blow-up guard): a step may
+    go on."""
+    return d.flags[F_OVERFLOW] == 0 and d.flags[F_BLOWUP] == 0

@@ -30,7 +30,7 @@ import taichi as ti
 
 #: steps one launch may run (the record array holds MAX_STEPS x PHASES_PER_STEP records)
 MAX_STEPS = 1024
-#: phases a step may take: 7 table-build stages, the table's reach, 3 colours of index
+#: phases a step may take: 7 table-build stages, the table's reach, 2 colours of index
 #: blocks or up to 4 colours of tiles, the particles' step (engine.py)
 PHASES_PER_STEP = 13
 STRIDE = 16  # ints per record: one 64-byte cache line, so records do not share lines

@@ -239,8 +239,8 @@ def _run_path(sim: Simulation, path: str, steps: int) -> None:
 
 
 def _blocks(sim: Simulation) -> int:
-    """The index blocks of the workers' last launch (engine.S_NBLOCKS of the sched array)."""
-    from taichi_dem.engine import S_NBLOCKS
+    """The index blocks of the workers' last launch (cpu_workers.S_NBLOCKS of the sched array)."""
+    from taichi_dem.cpu_workers import S_NBLOCKS
 
     return int(sim.scratch.arrays["sched"][S_NBLOCKS])
 
@@ -257,7 +257,7 @@ def _same(a: tuple, b: tuple) -> None:
 @pytest.mark.slow
 def test_parallel_layout_is_deterministic_and_matches_fused():
     """The parallel layout is deterministic and follows the fused one to round-off. On CPUs
-    its workers run the pair pass over index blocks in three colours (all blocks of a colour
+    its workers run the pair pass over index blocks in two colours (all blocks of a colour
     at once, claimed by any worker); a rerun gives the same trajectories, contacts and
     contact history to the bit. The kernel per step (the GPUs' path: tiles in four colours)
     is deterministic too. Each sums a particle's pair forces in another order than the
@@ -280,7 +280,7 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
             assert sim.engine.workers  # the CPU default
             _run_path(sim, path, 3000)
             if path == "workers":
-                assert _blocks(sim) >= 6  # blocks in every colour, two or more each
+                assert _blocks(sim) >= 4  # blocks in every colour, two or more each
         else:
             sim.advance(3000)
         runs.append((sim.kinematics(), sim.contacts(), sim.wall_contacts(), sim.rebuilds))
@@ -297,14 +297,14 @@ def test_parallel_layout_is_deterministic_and_matches_fused():
 
 def test_parallel_workers_with_partners_far_in_index_use_tiles():
     """Particles numbered in random order (a listed partner can be any index): the reach of
-    the table is nearly N, too few index blocks (engine.MIN_BLOCKS), so the workers run the
+    the table is nearly N, too few index blocks (cpu_workers.MIN_BLOCKS), so the workers run the
     pair pass over the tiles in colours, as the kernel per step does: the same state to the
     bit as that path, and the fused layout's to round-off (1e-9 relative after 1,500 steps
     with rebuilds).
 
     Reference: the kernel-per-step path (bitwise), the fused layout (round-off)."""
     from taichi_dem.beds import bed_particles, bed_scene
-    from taichi_dem.engine import MIN_BLOCKS
+    from taichi_dem.cpu_workers import MIN_BLOCKS
     from taichi_dem.generate import ParticleArrays
 
     runs = []
