@@ -171,7 +171,7 @@ def _run(
     )
     progress = Progress(total, s.simulation.dt, quiet)
     t_start = time.perf_counter()
-    compile_s = step_s = 0.0
+    times = {"compile": 0.0, "stepping": 0.0}  # seconds, kept when the run stops
     failure: BaseException | None = None
     try:
         reserve = SpaceReserve(out, reserve_bytes(sim.n))
@@ -181,34 +181,7 @@ def _run(
             f"({reserve_bytes(sim.n):,} bytes): {exc.strerror or exc}"
         ) from None
     try:
-        for op in ops:
-            run.timed(op.attach, run)
-        for op in ops:
-            # a resumed run starts at its checkpoint's step: act there only if it is due
-            if op.trigger.at_start and (not resume or op.trigger.fires(sim.step_count)):
-                run.timed(op.act, run)
-        # the first step compiles the kernels (timed apart from stepping)
-        if sim.step_count < total:
-            t0 = time.perf_counter()
-            sim.advance(1)
-            compile_s = time.perf_counter() - t0
-            _act(run, ops, sim.step_count)
-        while sim.step_count < total:
-            if signals.stop():
-                raise Interrupted(signals.received or signal.SIGINT)
-            nxt = [op.trigger.next_after(sim.step_count) for op in ops]
-            target = min([total, *[n for n in nxt if n is not None]])
-            t0 = time.perf_counter()
-            sim.advance(target - sim.step_count, should_stop=signals.stop)
-            step_s += time.perf_counter() - t0
-            _act(run, ops, sim.step_count)
-            for op in ops:
-                op.check(run)
-            progress.update(sim.step_count)
-        for op in ops:
-            if op.trigger.at_end and not op.trigger.fires(sim.step_count):
-                run.timed(op.act, run)
-        progress.update(sim.step_count, force=True)
+        _step_through(run, ops, total, resume, signals, progress, times)
         run.status = "completed"
     except BaseException as exc:
         failure = exc
@@ -216,46 +189,8 @@ def _run(
     finally:
         signals.finishing = True
         progress.close()
-        # the last files (state, summary) after the space reserve is released: they fit
-        order: list[Operation | None] = [o for o in ops if not o.finish_last]
-        order += [None, *[o for o in ops if o.finish_last]]
-        for fin in order:
-            if fin is None:
-                reserve.release()
-                continue
-            try:
-                run.timed(fin.finish, run)
-            except BaseException as exc:  # keep finishing the others
-                run.warn(f"finishing outputs: {exc}")
-                if failure is None:
-                    failure, run.status = exc, _status(exc)
-        for op in ops:
-            try:
-                run.summary.update(run.timed(op.report, run))
-            except BaseException as exc:
-                run.warn(f"summary: {exc}")
-        total_s = time.perf_counter() - t_start
-        run.summary.update(
-            {
-                "status": run.status,
-                "steps": sim.step_count,
-                "simulated_time_s": sim.time,
-                "wall_time_s": {
-                    "startup": startup_s,
-                    "setup": sim.setup_seconds,
-                    "compile": compile_s,
-                    "stepping": step_s,
-                    "output": run.output_seconds,
-                    "run": total_s - compile_s,
-                    "total": startup_s + sim.setup_seconds + total_s,
-                },
-                "particle_steps_per_s": sim.n * max(sim.step_count - 1, 1) / max(step_s, 1e-9),
-                "final_kinetic_energy_J": sim.kinetic_energy(),
-                "neighbour_rebuilds": sim.rebuilds,
-                "table_growths": sim.growths,
-                "table_capacity": sim.capacity,
-            }
-        )
+        failure = _finish_outputs(run, ops, reserve, failure)
+        run.summary.update(_run_figures(run, startup_s, times, time.perf_counter() - t_start))
         if run.warnings:
             run.summary["warnings"] = run.warnings
             run.summary["warning"] = run.warnings[0]
@@ -270,6 +205,103 @@ def _run(
     if failure is not None:
         raise failure
     return run.summary
+
+
+def _step_through(
+    run: Run,
+    ops: list[Operation],
+    total: int,
+    resume: bool,
+    signals: Signals,
+    progress: Progress,
+    times: dict[str, float],
+) -> None:
+    """Attach the operations, act at the start, step to step total acting on their
+    triggers, act at the end. The first step is timed apart (it compiles the kernels):
+    times["compile"] and times["stepping"] grow as it goes, so they hold when it raises."""
+    sim = run.sim
+    for op in ops:
+        run.timed(op.attach, run)
+    for op in ops:
+        # a resumed run starts at its checkpoint's step: act there only if it is due
+        if op.trigger.at_start and (not resume or op.trigger.fires(sim.step_count)):
+            run.timed(op.act, run)
+    if sim.step_count < total:
+        t0 = time.perf_counter()
+        sim.advance(1)
+        times["compile"] = time.perf_counter() - t0
+        _act(run, ops, sim.step_count)
+    while sim.step_count < total:
+        if signals.stop():
+            raise Interrupted(signals.received or signal.SIGINT)
+        nxt = [op.trigger.next_after(sim.step_count) for op in ops]
+        target = min([total, *[n for n in nxt if n is not None]])
+        t0 = time.perf_counter()
+        sim.advance(target - sim.step_count, should_stop=signals.stop)
+        times["stepping"] += time.perf_counter() - t0
+        _act(run, ops, sim.step_count)
+        for op in ops:
+            op.check(run)
+        progress.update(sim.step_count)
+    for op in ops:
+        if op.trigger.at_end and not op.trigger.fires(sim.step_count):
+            run.timed(op.act, run)
+    progress.update(sim.step_count, force=True)
+
+
+def _finish_outputs(
+    run: Run, ops: list[Operation], reserve: SpaceReserve, failure: BaseException | None
+) -> BaseException | None:
+    """Finish every operation whatever failed, the last files (state, summary) after the
+    space reserve is released (they fit), then collect their reports. Returns the run's
+    failure: its own, else the first error of finishing."""
+    order: list[Operation | None] = [o for o in ops if not o.finish_last]
+    order += [None, *[o for o in ops if o.finish_last]]
+    for fin in order:
+        if fin is None:
+            reserve.release()
+            continue
+        try:
+            run.timed(fin.finish, run)
+        except BaseException as exc:  # keep finishing the others
+            run.warn(f"finishing outputs: {exc}")
+            if failure is None:
+                failure, run.status = exc, _status(exc)
+    for op in ops:
+        try:
+            run.summary.update(run.timed(op.report, run))
+        except BaseException as exc:
+            run.warn(f"summary: {exc}")
+    return failure
+
+
+def _run_figures(
+    run: Run, startup_s: float, times: dict[str, float], total_s: float
+) -> dict[str, Any]:
+    """The summary's figures of a run however it ended: status, steps, the wall time split
+    (startup, setup, compile, stepping, output; total_s: seconds since the run started),
+    speed, energy and the tables' counts."""
+    sim = run.sim
+    compile_s, step_s = times["compile"], times["stepping"]
+    return {
+        "status": run.status,
+        "steps": sim.step_count,
+        "simulated_time_s": sim.time,
+        "wall_time_s": {
+            "startup": startup_s,
+            "setup": sim.setup_seconds,
+            "compile": compile_s,
+            "stepping": step_s,
+            "output": run.output_seconds,
+            "run": total_s - compile_s,
+            "total": startup_s + sim.setup_seconds + total_s,
+        },
+        "particle_steps_per_s": sim.n * max(sim.step_count - 1, 1) / max(step_s, 1e-9),
+        "final_kinetic_energy_J": sim.kinetic_energy(),
+        "neighbour_rebuilds": sim.rebuilds,
+        "table_growths": sim.growths,
+        "table_capacity": sim.capacity,
+    }
 
 
 def _act(run: Run, ops: list[Operation], step: int) -> None:
