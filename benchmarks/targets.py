@@ -1183,7 +1183,9 @@ def write_packing149(folder: Path, lmp: str | None) -> None:
     print((f"LD_LIBRARY_PATH={ld} " if ld else "") + " ".join(cmd))
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
+    """The command line, checked (a figure is a median of 3 or more, beds of 2 or more
+    particles, two or more tiny sizes for the fit)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
         "--sizes",
@@ -1227,6 +1229,19 @@ def main() -> None:
         help="write in.packing149's data file into DIR, print its command, exit",
     )
     a = ap.parse_args()
+    if a.write_packing149:
+        return a
+    if a.repeats < 3:
+        ap.error(f"--repeats {a.repeats}: every figure is a median of at least 3 repeats")
+    if any(n < 2 for n in [*a.sizes, *a.tiny_sizes]):
+        ap.error("--sizes/--tiny-sizes: a bed needs at least 2 particles")
+    if len(set(a.tiny_sizes)) < 2:
+        ap.error(f"--tiny-sizes {a.tiny_sizes}: the fit needs two or more sizes")
+    return a
+
+
+def main() -> None:
+    a = parse_args()
     import bench_beds as B
     from bench import commit, machine
     from make_beds import cache_dir
@@ -1235,12 +1250,6 @@ def main() -> None:
     if a.write_packing149:
         write_packing149(a.write_packing149, lmp)
         return
-    if a.repeats < 3:
-        ap.error(f"--repeats {a.repeats}: every figure is a median of at least 3 repeats")
-    if any(n < 2 for n in [*a.sizes, *a.tiny_sizes]):
-        ap.error("--sizes/--tiny-sizes: a bed needs at least 2 particles")
-    if len(set(a.tiny_sizes)) < 2:
-        ap.error(f"--tiny-sizes {a.tiny_sizes}: the fit needs two or more sizes")
     parts = set(a.only or PARTS)
     cores = a.cores or os.cpu_count() or 1
     counts = thread_counts(cores)
